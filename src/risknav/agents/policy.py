@@ -1,0 +1,78 @@
+"""Policies as the evaluator sees them, and loading one from a spec string.
+
+A spec is a saved policy path (a ``.zip`` written by ``risknav train``), ``pretrained:NAME`` (a policy
+shipped in ``risknav/agents/pretrained/``) or ``baseline:NAME`` (a hand-written controller). Every policy
+says which observation it expects, so the evaluator builds a matching environment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.config import ConfigError
+
+PRETRAINED_DIR = Path(__file__).with_name("pretrained")
+
+
+@dataclass(frozen=True)
+class ObservationSpec:
+    """The observation settings a policy was trained with (environment keyword arguments)."""
+
+    k: int = 1
+    cp: str = "full"
+    scan_sectors: int = 360
+    perception: str = "lidar"
+
+    def env_kwargs(self) -> dict[str, object]:
+        return {"k": self.k, "cp": self.cp, "scan_sectors": self.scan_sectors, "perception": self.perception}
+
+
+class Policy(Protocol):
+    name: str
+    observation: ObservationSpec
+    observation_size: int | None  # None: adapts to any size
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        """A deterministic action in ``[-1, 1]^2`` for one observation."""
+        ...
+
+
+def pretrained_names() -> list[str]:
+    return sorted(p.stem for p in PRETRAINED_DIR.glob("*.zip"))
+
+
+def load_policy(spec: str) -> Policy:
+    """Resolve ``spec`` to a policy; unknown names and missing files raise :class:`ConfigError`."""
+    if spec.startswith("baseline:"):
+        from risknav.agents.baselines import make_baseline
+
+        return make_baseline(spec.split(":", 1)[1])
+    if spec.startswith("pretrained:"):
+        name = spec.split(":", 1)[1]
+        path = PRETRAINED_DIR / f"{name}.zip"
+        if not path.is_file():
+            raise ConfigError(f"unknown pretrained policy '{name}' (shipped: {', '.join(pretrained_names())})")
+        spec_path = path
+    else:
+        spec_path = Path(spec)
+        if spec_path.is_dir():
+            spec_path = spec_path / "model.zip"
+        if not spec_path.is_file():
+            raise ConfigError(f"policy file not found: {spec}")
+    from risknav.agents.td3 import load_td3_policy
+
+    return load_td3_policy(spec_path, name=spec)
+
+
+def check_observation_size(policy: Policy, size: int) -> None:
+    """One-line error when a policy's input does not match the environment's observation."""
+    if policy.observation_size is not None and policy.observation_size != size:
+        raise ConfigError(
+            f"policy {policy.name} expects observations of size {policy.observation_size}, but the "
+            f"environment gives {size} (k={policy.observation.k}, scan_sectors="
+            f"{policy.observation.scan_sectors}); evaluate with the settings it was trained with")

@@ -1,0 +1,225 @@
+"""``risknav/CrowdNav-v0``: a TurtleBot3 Burger crossing a non-cooperative disc crowd (SPEC 6-7).
+
+Action: ``Box(-1, 1, (2,))`` mapped to ``v = (a0 + 1) / 2 * v_max`` in ``[0, 0.22]`` m/s and
+``w = a1 * w_max`` in ``[-2, 2]`` rad/s, held for ``dt = 0.15`` s.
+
+Observation: see :mod:`risknav.env.observation` (``360 + 3 + 2 + 6 K`` floats by default).
+
+Episode end: terminated on reaching the goal (<= 0.2 m) or on any collision (a collision is a failure,
+also in tests); truncated at the scenario's time limit.
+
+``info`` each step: ``reward_terms`` (every term by name), ``outcome`` (running / success / collision /
+timeout), and the ground-truth facts the metrics use: ``min_clearance_m`` (nearest obstacle surface to
+the robot centre), ``ego_violation`` (a surface within the ego radius 0.787 x width), ``max_p_ttc``
+(largest true P_ttc), ``obstacle_in_range`` (a surface within l_max), ``robot_position``, ``v_mps``,
+``w_radps``, ``distance_to_goal_m``, ``time_s``, ``n_tracks``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.config import ConfigError, LidarConfig, ObservationConfig, RewardConfig, RobotConfig
+from risknav.env.observation import ObservationBuilder, TopK
+from risknav.env.oracle import OraclePerception
+from risknav.env.reward import REWARD_PRESETS, PaperReward
+from risknav.risk.probability import cp_kernel
+from risknav.sim.scenario import Scenario
+from risknav.sim.scenarios import get_scenario
+from risknav.sim.world import World
+from risknav.types import EgoState, Outcome, Scan, TrackSet
+
+EGO_RADIUS_FACTOR = 0.787
+SOCIAL_P_TTC = 0.4
+
+
+class Perception(Protocol):
+    def reset(self) -> None: ...
+
+    def update(self, scan: Scan, ego: EgoState) -> TrackSet: ...
+
+
+def _lidar_perception(world: World, range_m: float, dt_s: float) -> Perception:
+    from risknav.perception import LidarPerception, PerceptionConfig
+
+    radius = float(np.median(world.obstacle_radii)) if world.obstacle_radii.size else 0.0505
+    return LidarPerception(PerceptionConfig(obstacle_radius_m=radius), dt_s=dt_s)
+
+
+def _oracle_perception(world: World, range_m: float, dt_s: float) -> Perception:
+    return OraclePerception(world, range_m)
+
+
+PERCEPTIONS: dict[str, Callable[[World, float, float], Perception]] = {
+    "lidar": _lidar_perception,
+    "oracle": _oracle_perception,
+}
+DEFAULT_PERCEPTION = "oracle"
+
+
+class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Risk-aware crowd navigation environment (see the module docstring for its spec)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "train",
+        k: int = 1,
+        cp: str = "full",
+        perception: str = DEFAULT_PERCEPTION,
+        scan_sectors: int = 360,
+        reward: str | RewardConfig = "paper",
+        render_mode: str | None = None,
+        lidar_noise_std_m: float = 0.0,
+        lidar_dropout: float = 0.0,
+        time_limit_s: float | None = None,
+        robot: RobotConfig | None = None,
+    ) -> None:
+        super().__init__()
+        self.scenario = get_scenario(scenario)
+        if time_limit_s is not None:
+            if not time_limit_s > 0:
+                raise ConfigError(f"time_limit_s must be > 0, got {time_limit_s}")
+            from dataclasses import replace
+
+            self.scenario = replace(self.scenario, time_limit_s=float(time_limit_s))
+        if perception not in PERCEPTIONS:
+            raise ConfigError(f"perception must be one of {sorted(PERCEPTIONS)}, got {perception!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if isinstance(reward, str):
+            if reward not in REWARD_PRESETS:
+                raise ConfigError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {reward!r}")
+            reward_cfg = REWARD_PRESETS[reward]
+        else:
+            reward_cfg = reward
+        self.robot_cfg = robot or RobotConfig()
+        self.lidar_cfg = LidarConfig(noise_std_m=lidar_noise_std_m, dropout=lidar_dropout)
+        self.obs_cfg = ObservationConfig(k=k, cp=cp, scan_sectors=scan_sectors)
+        self.perception_name = perception
+        self.render_mode = render_mode
+        self.world = World(self.scenario, self.robot_cfg, self.lidar_cfg)
+        self.builder = ObservationBuilder(self.obs_cfg, self.lidar_cfg, self.robot_cfg)
+        self.reward_fn = PaperReward(reward_cfg)
+        self.max_steps = self.scenario.max_steps(self.robot_cfg.dt_s)
+        self.ego_radius_m = EGO_RADIUS_FACTOR * self.robot_cfg.width_m
+        self.observation_space = gym.spaces.Box(self.builder.low, self.builder.high, dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.perception: Perception = PERCEPTIONS[perception](
+            self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s)
+        self.steps = 0
+        self.outcome = Outcome.RUNNING
+        self.last_scan: Scan | None = None
+        self.last_tracks = TrackSet.empty()
+        self.last_topk = TopK(np.zeros(0, np.intp), np.zeros(0), np.zeros(0))
+        self._renderer: Any = None
+
+    # ---------------------------------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        self.world.spawn(self.np_random)
+        if self.perception_name == "lidar":  # the tracker's nominal radius follows the scenario
+            self.perception = PERCEPTIONS["lidar"](self.world, self.lidar_cfg.range_max_m,
+                                                   self.robot_cfg.dt_s)
+        self.perception.reset()
+        self.reward_fn.reset(self.world.robot_pose, self.world.goal)
+        self.steps = 0
+        self.outcome = Outcome.RUNNING
+        obs = self._observe()
+        info = self._ground_truth_info()
+        info["outcome"] = self.outcome.value
+        return obs, info
+
+    def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool,
+                                                          dict[str, Any]]:
+        if self.outcome is not Outcome.RUNNING:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        v, w = self.action_to_command(action)
+        collided = self.world.step(v, w)
+        self.steps += 1
+        obs = self._observe()
+        info = self._ground_truth_info()
+        reward, terms, reached = self.reward_fn(
+            self.world.robot_pose, collided, info["ego_violation"], info["max_p_ttc"] > SOCIAL_P_TTC)
+        terminated = collided or reached
+        truncated = not terminated and self.steps >= self.max_steps
+        if collided:
+            self.outcome = Outcome.COLLISION
+        elif reached:
+            self.outcome = Outcome.SUCCESS
+        elif truncated:
+            self.outcome = Outcome.TIMEOUT
+        info["reward_terms"] = terms
+        info["outcome"] = self.outcome.value
+        info["distance_to_goal_m"] = self.reward_fn.distance_to_goal(self.world.robot_pose)
+        return obs, float(reward), terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from risknav.env.render import Renderer
+
+            self._renderer = Renderer()
+        frame: NDArray[np.uint8] = self._renderer.draw(self)
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ---------------------------------------------------------------------------------------- helpers
+    def action_to_command(self, action: NDArray[np.float32]) -> tuple[float, float]:
+        """Map a normalised action to ``(v, w)``; NaN or a wrong shape is a ``ValueError``."""
+        if np.shape(action) != (2,):
+            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        a0, a1 = float(action[0]), float(action[1])
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action contains NaN or inf: [{a0}, {a1}]")
+        a0, a1 = min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1))
+        rc = self.robot_cfg
+        return (a0 + 1.0) * 0.5 * rc.max_v_mps, a1 * rc.max_w_radps
+
+    def ego_state(self) -> EgoState:
+        return self.world.ego_state()
+
+    def _observe(self) -> NDArray[np.float32]:
+        scan = self.world.scan()
+        ego = self.world.ego_state()
+        tracks = self.perception.update(scan, ego)
+        obs, topk = self.builder.build(scan, ego, self.world.goal, tracks)
+        self.last_scan, self.last_tracks, self.last_topk = scan, tracks, topk
+        return obs
+
+    def _ground_truth_info(self) -> dict[str, Any]:
+        w = self.world
+        lc = self.lidar_cfg
+        if w.obstacle_positions.shape[0]:
+            _, p_ttc, _, _, dist = cp_kernel(
+                w.robot_pose.position, w.robot_velocity_world(), w.obstacle_positions,
+                w.obstacle_velocities, w.obstacle_radii, self.robot_cfg.radius_m, 0.5,
+                self.robot_cfg.dt_s, lc.range_min_m, lc.range_max_m)
+            clearance = float(dist.min())
+            max_p_ttc = float(p_ttc.max())
+        else:
+            clearance, max_p_ttc = math.inf, 0.0
+        return {
+            "min_clearance_m": clearance,
+            "ego_violation": clearance < self.ego_radius_m,
+            "max_p_ttc": max_p_ttc,
+            "obstacle_in_range": clearance < lc.range_max_m,
+            "robot_position": (w.robot_pose.x, w.robot_pose.y),
+            "v_mps": w.robot_v,
+            "w_radps": w.robot_w,
+            "time_s": w.time_s,
+            "n_tracks": len(self.last_tracks),
+        }

@@ -1,0 +1,131 @@
+"""Swept collision checks: robot disc vs obstacle discs and vs wall segments."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from risknav.types import FloatArray
+
+
+@numba.njit(cache=True)
+def swept_disc_hit(
+    r0x: float, r0y: float, r1x: float, r1y: float,
+    obs0: FloatArray, obs1: FloatArray, radii: FloatArray, robot_radius: float,
+) -> bool:
+    """True if the robot disc touches any obstacle disc while both move linearly from 0 to 1.
+
+    The closest approach of the relative motion over the interval is solved in closed form, so nothing
+    tunnels through however fast it moves.
+    """
+    for j in range(obs0.shape[0]):
+        px = obs0[j, 0] - r0x
+        py = obs0[j, 1] - r0y
+        qx = (obs1[j, 0] - r1x) - px
+        qy = (obs1[j, 1] - r1y) - py
+        rr = robot_radius + radii[j]
+        qq = qx * qx + qy * qy
+        t = 0.0
+        if qq > 1e-18:
+            t = min(1.0, max(0.0, -(px * qx + py * qy) / qq))
+        dx = px + t * qx
+        dy = py + t * qy
+        if dx * dx + dy * dy < rr * rr:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def disc_segment_distance(px: float, py: float, segments: FloatArray) -> float:
+    """Smallest distance from point ``(px, py)`` to any segment ``(M, 4)``."""
+    best = math.inf
+    for j in range(segments.shape[0]):
+        ax, ay = segments[j, 0], segments[j, 1]
+        ex, ey = segments[j, 2] - ax, segments[j, 3] - ay
+        ll = ex * ex + ey * ey
+        t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
+        t = min(1.0, max(0.0, t))
+        dx, dy = ax + t * ex - px, ay + t * ey - py
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < best:
+            best = d
+    return best
+
+
+@numba.njit(cache=True)
+def slide_off_walls(
+    positions: FloatArray, velocities: FloatArray, radii: FloatArray, segments: FloatArray
+) -> None:
+    """Push discs that overlap a wall segment back onto its surface and remove the velocity component
+    into the wall (in place): obstacles stop against walls and slide along them."""
+    for i in range(positions.shape[0]):
+        for j in range(segments.shape[0]):
+            ax, ay = segments[j, 0], segments[j, 1]
+            ex, ey = segments[j, 2] - ax, segments[j, 3] - ay
+            ll = ex * ex + ey * ey
+            px, py = positions[i, 0], positions[i, 1]
+            t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
+            t = min(1.0, max(0.0, t))
+            dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+            d = math.sqrt(dx * dx + dy * dy)
+            r = radii[i]
+            if d < r:
+                if d < 1e-12:  # centre on the wall: push along the wall's normal
+                    nx, ny = -ey, ex
+                    nn = math.sqrt(nx * nx + ny * ny)
+                    nx, ny = nx / nn, ny / nn
+                else:
+                    nx, ny = dx / d, dy / d
+                positions[i, 0] += nx * (r - d)
+                positions[i, 1] += ny * (r - d)
+                vn = velocities[i, 0] * nx + velocities[i, 1] * ny
+                if vn < 0.0:
+                    velocities[i, 0] -= vn * nx
+                    velocities[i, 1] -= vn * ny
+
+
+def arena_segments(width_m: float, height_m: float) -> FloatArray:
+    """The four walls of a rectangle centred on the origin, ``(4, 4)``."""
+    hw, hh = width_m / 2.0, height_m / 2.0
+    return np.array(
+        [[-hw, -hh, hw, -hh], [hw, -hh, hw, hh], [hw, hh, -hw, hh], [-hw, hh, -hw, -hh]], dtype=np.float64
+    )
+
+
+@numba.njit(cache=True)
+def advance(
+    x: float, y: float, th: float, v: float, w: float, h: float, substeps: int,
+    positions: FloatArray, desired: FloatArray, radii: FloatArray, walls: FloatArray, robot_radius: float,
+) -> tuple[float, float, float, bool, FloatArray, FloatArray]:
+    """One control period in ``substeps`` sub-steps of ``h`` seconds: the robot follows its exact arc,
+    obstacles move at their desired velocity and slide on walls; every sub-step is checked swept.
+
+    Returns the new robot pose, whether it collided, and the obstacles' new positions and velocities.
+    """
+    pos = positions.copy()
+    vel = desired.copy()
+    collided = False
+    for _ in range(substeps):
+        vel[:, :] = desired
+        new_pos = pos + vel * h
+        slide_off_walls(new_pos, vel, radii, walls)
+        if abs(w) < 1e-9:
+            nx = x + v * h * math.cos(th)
+            ny = y + v * h * math.sin(th)
+            nth = th
+        else:
+            nth = th + w * h
+            r = v / w
+            nx = x + r * (math.sin(nth) - math.sin(th))
+            ny = y - r * (math.cos(nth) - math.cos(th))
+        if not collided and (
+            swept_disc_hit(x, y, nx, ny, pos, new_pos, radii, robot_radius)
+            or disc_segment_distance(nx, ny, walls) < robot_radius
+        ):
+            collided = True
+        x, y, th = nx, ny, nth
+        pos = new_pos
+    th = (th + math.pi) % (2.0 * math.pi) - math.pi
+    return x, y, th, collided, pos, vel

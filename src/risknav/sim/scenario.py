@@ -1,0 +1,325 @@
+"""Scenario records and their strict TOML format (SPEC 3.5).
+
+A scenario is data: arena, walls, robot start, goal, jitter and obstacles. Every registered scenario is
+shipped as a TOML file in ``risknav/sim/scenarios/`` so users can copy one and edit it.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from risknav.config import ConfigError
+
+MOTIONS = ("constant", "random", "static")
+PLANNED_MOTIONS = ("social-force", "replay")
+DISTRIBUTIONS = ("axis", "polar")
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One disc obstacle. ``random`` motion redraws its velocity every ``redraw_s``: ``axis`` draws each
+    component from ``U(-speed, speed)``, ``polar`` a direction ``U(-pi, pi)`` and a speed ``U(0, speed)``."""
+
+    position: tuple[float, float]
+    radius_m: float = 0.0505
+    motion: str = "constant"
+    velocity: tuple[float, float] = (0.0, 0.0)
+    speed_mps: float = 0.0
+    redraw_s: float = 12.0
+    distribution: str = "axis"
+
+
+@dataclass(frozen=True)
+class RandomCrowdSpec:
+    """``count`` obstacles placed uniformly at random (clear of the robot start and the goal)."""
+
+    count: int
+    radius_m: float = 0.0505
+    motion: str = "random"
+    speed_mps: float = 0.2
+    redraw_s: float = 1.4
+    distribution: str = "polar"
+    clearance_m: float = 0.4
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    time_limit_s: float
+    arena_width_m: float
+    arena_height_m: float
+    robot_start: tuple[float, float]
+    robot_heading_rad: float
+    goal: tuple[float, float]
+    description: str = ""
+    walls: tuple[tuple[float, float, float, float], ...] = ()
+    random_start_goal: bool = False
+    min_start_goal_m: float = 1.5
+    wall_margin_m: float = 0.3
+    jitter_position_m: float = 0.0
+    jitter_heading_rad: float = 0.0
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    crowd: RandomCrowdSpec | None = None
+    source: str = field(default="", compare=False)
+
+    @property
+    def n_obstacles(self) -> int:
+        return len(self.obstacles) + (self.crowd.count if self.crowd else 0)
+
+    def max_steps(self, dt_s: float) -> int:
+        return max(1, int(round(self.time_limit_s / dt_s)))
+
+
+# ---------------------------------------------------------------------------------------------- parsing
+_TOP_KEYS = {"name", "description", "time_limit_s", "arena", "walls", "robot", "goal", "jitter", "obstacles",
+             "crowd"}
+_ARENA_KEYS = {"width_m", "height_m"}
+_WALL_KEYS = {"start", "end"}
+_ROBOT_KEYS = {"start", "heading_rad", "random", "wall_margin_m"}
+_GOAL_KEYS = {"position", "random", "min_distance_m"}
+_JITTER_KEYS = {"position_m", "heading_rad"}
+_OBSTACLE_KEYS = {"position", "radius_m", "motion", "velocity", "speed_mps", "redraw_s", "distribution",
+                  "file", "pedestrian", "space_scale", "time_scale"}
+_CROWD_KEYS = {"count", "radius_m", "motion", "speed_mps", "redraw_s", "distribution", "clearance_m"}
+
+
+class _Reader:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: '{key}' {message}")
+
+    def table(self, data: Mapping[str, Any], key: str, allowed: set[str], required: bool = True
+              ) -> Mapping[str, Any]:
+        value = data.get(key)
+        if value is None:
+            if required:
+                raise self.fail(key, "is missing")
+            return {}
+        if not isinstance(value, Mapping):
+            raise self.fail(key, "must be a table")
+        self.keys(value, allowed, key)
+        return value
+
+    def keys(self, value: Mapping[str, Any], allowed: set[str], where: str) -> None:
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise self.fail(f"{where}.{unknown[0]}" if where else unknown[0], "is not a known key")
+
+    def number(self, data: Mapping[str, Any], key: str, where: str, default: float | None = None,
+               lo: float = -math.inf, hi: float = math.inf) -> float:
+        value = data.get(key, default)
+        full = f"{where}.{key}" if where else key
+        if value is None:
+            raise self.fail(full, "is missing")
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise self.fail(full, f"must be a finite number, got {value!r}")
+        if not lo <= value <= hi:
+            raise self.fail(full, f"must lie in [{lo}, {hi}], got {value}")
+        return float(value)
+
+    def point(self, data: Mapping[str, Any], key: str, where: str, default: Any = None
+              ) -> tuple[float, float]:
+        value = data.get(key, default)
+        full = f"{where}.{key}"
+        if value is None:
+            raise self.fail(full, "is missing")
+        if (not isinstance(value, list | tuple) or len(value) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                           for v in value)):
+            raise self.fail(full, f"must be a pair of finite numbers, got {value!r}")
+        return float(value[0]), float(value[1])
+
+    def boolean(self, data: Mapping[str, Any], key: str, where: str, default: bool) -> bool:
+        value = data.get(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(f"{where}.{key}", f"must be true or false, got {value!r}")
+        return value
+
+    def choice(self, data: Mapping[str, Any], key: str, where: str, default: str, options: tuple[str, ...]
+               ) -> str:
+        value = data.get(key, default)
+        full = f"{where}.{key}"
+        if value in PLANNED_MOTIONS and options is MOTIONS:
+            raise self.fail(full, f"'{value}' is not available yet in this version (use one of {options})")
+        if value not in options:
+            raise self.fail(full, f"must be one of {options}, got {value!r}")
+        return str(value)
+
+
+def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a parsed TOML document into a :class:`Scenario`; errors name the key and the file."""
+    r = _Reader(source)
+    r.keys(data, _TOP_KEYS, "")
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", "must be a non-empty string")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise r.fail("description", "must be a string")
+    time_limit = r.number(data, "time_limit_s", "", lo=0.15, hi=36_000.0)
+    arena = r.table(data, "arena", _ARENA_KEYS)
+    width = r.number(arena, "width_m", "arena", lo=0.5, hi=1000.0)
+    height = r.number(arena, "height_m", "arena", lo=0.5, hi=1000.0)
+    half_w, half_h = width / 2.0, height / 2.0
+
+    def inside(p: tuple[float, float], key: str, margin: float = 0.0) -> None:
+        if not (abs(p[0]) <= half_w - margin and abs(p[1]) <= half_h - margin):
+            raise r.fail(key, f"{list(p)} lies outside the {width} x {height} m arena")
+
+    walls_raw = data.get("walls", [])
+    if not isinstance(walls_raw, list):
+        raise r.fail("walls", "must be an array of tables ([[walls]])")
+    walls = []
+    for i, w in enumerate(walls_raw):
+        where = f"walls[{i}]"
+        if not isinstance(w, Mapping):
+            raise r.fail(where, "must be a table")
+        r.keys(w, _WALL_KEYS, where)
+        a, b = r.point(w, "start", where), r.point(w, "end", where)
+        if math.hypot(b[0] - a[0], b[1] - a[1]) < 1e-6:
+            raise r.fail(where, "has zero length")
+        walls.append((a[0], a[1], b[0], b[1]))
+
+    robot = r.table(data, "robot", _ROBOT_KEYS)
+    goal = r.table(data, "goal", _GOAL_KEYS)
+    random_robot = r.boolean(robot, "random", "robot", False)
+    random_goal = r.boolean(goal, "random", "goal", False)
+    if random_robot != random_goal:
+        raise r.fail("goal.random", "must equal robot.random (start and goal are drawn together)")
+    start = r.point(robot, "start", "robot", default=(0.0, 0.0) if random_robot else None)
+    heading = r.number(robot, "heading_rad", "robot", default=0.0 if random_robot else None,
+                       lo=-2 * math.pi, hi=2 * math.pi)
+    goal_pos = r.point(goal, "position", "goal", default=(0.0, 0.0) if random_goal else None)
+    min_sep = r.number(goal, "min_distance_m", "goal", default=1.5, lo=0.0, hi=1000.0)
+    margin = r.number(robot, "wall_margin_m", "robot", default=0.3, lo=0.0, hi=min(half_w, half_h))
+    if not random_robot:
+        inside(start, "robot.start")
+        inside(goal_pos, "goal.position")
+    elif math.hypot(width - 2 * margin, height - 2 * margin) < min_sep:
+        raise r.fail("goal.min_distance_m", "cannot be met inside the arena")
+
+    jitter = r.table(data, "jitter", _JITTER_KEYS, required=False)
+    jitter_pos = r.number(jitter, "position_m", "jitter", default=0.0, lo=0.0, hi=1.0)
+    jitter_head = r.number(jitter, "heading_rad", "jitter", default=0.0, lo=0.0, hi=math.pi)
+
+    obstacles_raw = data.get("obstacles", [])
+    if not isinstance(obstacles_raw, list):
+        raise r.fail("obstacles", "must be an array of tables ([[obstacles]])")
+    obstacles = []
+    for i, o in enumerate(obstacles_raw):
+        where = f"obstacles[{i}]"
+        if not isinstance(o, Mapping):
+            raise r.fail(where, "must be a table")
+        r.keys(o, _OBSTACLE_KEYS, where)
+        motion = r.choice(o, "motion", where, "constant", MOTIONS)
+        pos = r.point(o, "position", where)
+        inside(pos, f"{where}.position")
+        radius = r.number(o, "radius_m", where, default=0.0505, lo=0.005, hi=2.0)
+        velocity = r.point(o, "velocity", where, default=(0.0, 0.0))
+        if math.hypot(*velocity) > 5.0:
+            raise r.fail(f"{where}.velocity", "exceeds 5 m/s")
+        for key in ("file", "pedestrian", "space_scale", "time_scale"):
+            if key in o:
+                raise r.fail(f"{where}.{key}", "is only valid with motion = \"replay\"")
+        obstacles.append(ObstacleSpec(
+            position=pos, radius_m=radius, motion=motion,
+            velocity=velocity if motion == "constant" else (0.0, 0.0),
+            speed_mps=r.number(o, "speed_mps", where, default=0.0, lo=0.0, hi=5.0),
+            redraw_s=r.number(o, "redraw_s", where, default=12.0, lo=0.01, hi=1e6),
+            distribution=r.choice(o, "distribution", where, "axis", DISTRIBUTIONS),
+        ))
+
+    crowd = None
+    crowd_raw = r.table(data, "crowd", _CROWD_KEYS, required=False)
+    if crowd_raw:
+        count = crowd_raw.get("count")
+        if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 1000:
+            raise r.fail("crowd.count", f"must be an integer in [0, 1000], got {count!r}")
+        crowd = RandomCrowdSpec(
+            count=count,
+            radius_m=r.number(crowd_raw, "radius_m", "crowd", default=0.0505, lo=0.005, hi=2.0),
+            motion=r.choice(crowd_raw, "motion", "crowd", "random", MOTIONS),
+            speed_mps=r.number(crowd_raw, "speed_mps", "crowd", default=0.2, lo=0.0, hi=5.0),
+            redraw_s=r.number(crowd_raw, "redraw_s", "crowd", default=1.4, lo=0.01, hi=1e6),
+            distribution=r.choice(crowd_raw, "distribution", "crowd", "polar", DISTRIBUTIONS),
+            clearance_m=r.number(crowd_raw, "clearance_m", "crowd", default=0.4, lo=0.0, hi=10.0),
+        )
+    return Scenario(
+        name=name, description=description, time_limit_s=time_limit, arena_width_m=width,
+        arena_height_m=height, walls=tuple(walls), robot_start=start, robot_heading_rad=heading,
+        goal=goal_pos, random_start_goal=random_robot, min_start_goal_m=min_sep, wall_margin_m=margin,
+        jitter_position_m=jitter_pos, jitter_heading_rad=jitter_head, obstacles=tuple(obstacles),
+        crowd=crowd, source=source,
+    )
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (errors name the file and the key)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read scenario file ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    return scenario_from_dict(data, str(p))
+
+
+# ---------------------------------------------------------------------------------------------- writing
+def _fmt(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def scenario_to_toml(s: Scenario) -> str:
+    """The TOML text of a scenario; :func:`scenario_from_dict` reads it back to an equal record."""
+    lines = [f"name = {_fmt(s.name)}"]
+    if s.description:
+        lines.append(f"description = {_fmt(s.description)}")
+    lines += [f"time_limit_s = {_fmt(s.time_limit_s)}", "", "[arena]",
+              f"width_m = {_fmt(s.arena_width_m)}", f"height_m = {_fmt(s.arena_height_m)}"]
+    for w in s.walls:
+        lines += ["", "[[walls]]", f"start = {_fmt(w[:2])}", f"end = {_fmt(w[2:])}"]
+    lines += ["", "[robot]"]
+    if s.random_start_goal:
+        lines += ["random = true", f"wall_margin_m = {_fmt(s.wall_margin_m)}", "", "[goal]", "random = true",
+                  f"min_distance_m = {_fmt(s.min_start_goal_m)}"]
+    else:
+        lines += [f"start = {_fmt(s.robot_start)}", f"heading_rad = {_fmt(s.robot_heading_rad)}", "",
+                  "[goal]", f"position = {_fmt(s.goal)}"]
+    if s.jitter_position_m or s.jitter_heading_rad:
+        lines += ["", "[jitter]", f"position_m = {_fmt(s.jitter_position_m)}",
+                  f"heading_rad = {_fmt(s.jitter_heading_rad)}"]
+    if s.crowd is not None:
+        c = s.crowd
+        lines += ["", "[crowd]", f"count = {c.count}", f"radius_m = {_fmt(c.radius_m)}",
+                  f"motion = {_fmt(c.motion)}", f"speed_mps = {_fmt(c.speed_mps)}",
+                  f"redraw_s = {_fmt(c.redraw_s)}", f"distribution = {_fmt(c.distribution)}",
+                  f"clearance_m = {_fmt(c.clearance_m)}"]
+    for o in s.obstacles:
+        lines += ["", "[[obstacles]]", f"position = {_fmt(o.position)}", f"radius_m = {_fmt(o.radius_m)}",
+                  f"motion = {_fmt(o.motion)}"]
+        if o.motion == "constant":
+            lines.append(f"velocity = {_fmt(o.velocity)}")
+        elif o.motion == "random":
+            lines += [f"speed_mps = {_fmt(o.speed_mps)}", f"redraw_s = {_fmt(o.redraw_s)}",
+                      f"distribution = {_fmt(o.distribution)}"]
+    return "\n".join(lines) + "\n"
