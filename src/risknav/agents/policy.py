@@ -1,6 +1,7 @@
 """Policies as the evaluator sees them, and loading one from a spec string.
 
-A spec is a saved policy path (a ``.zip`` written by ``risknav train``), ``pretrained:NAME`` (a policy
+A spec is a saved policy path (a ``.npz`` policy file or a run folder written by ``risknav train``, or
+an SB3 ``.zip`` checkpoint), ``pretrained:NAME`` (a policy
 shipped in ``risknav/agents/pretrained/``) or ``baseline:NAME`` (a hand-written controller). Every policy
 says which observation it expects, so the evaluator builds a matching environment.
 """
@@ -43,7 +44,7 @@ class Policy(Protocol):
 
 
 def pretrained_names() -> list[str]:
-    return sorted(p.stem for p in PRETRAINED_DIR.glob("*.zip"))
+    return sorted(p.stem for p in PRETRAINED_DIR.glob("*.npz"))
 
 
 def load_policy(spec: str) -> Policy:
@@ -54,14 +55,14 @@ def load_policy(spec: str) -> Policy:
         return make_baseline(spec.split(":", 1)[1])
     if spec.startswith("pretrained:"):
         name = spec.split(":", 1)[1]
-        path = PRETRAINED_DIR / f"{name}.zip"
+        path = PRETRAINED_DIR / f"{name}.npz"
         if not path.is_file():
             raise ConfigError(f"unknown pretrained policy '{name}' (shipped: {', '.join(pretrained_names())})")
         spec_path = path
     else:
         spec_path = Path(spec)
         if spec_path.is_dir():
-            spec_path = spec_path / "model.zip"
+            spec_path = spec_path / "policy.npz"
         if not spec_path.is_file():
             raise ConfigError(f"policy file not found: {spec}")
     from risknav.agents.td3 import load_td3_policy

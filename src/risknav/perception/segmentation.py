@@ -80,50 +80,78 @@ class Detections:
 def segment_scan(scan: Scan, config: PerceptionConfig | None = None) -> Detections:
     """Detect obstacles in ``scan`` (robot frame). Never raises on bad ranges or a malformed scan.
 
-    A scan whose ranges are not a 1-D array, or whose angle fields are not finite, yields no detection.
+    A scan whose ranges are not a 1-D numeric array, or whose angle or range limits are not finite,
+    yields no detection.
     """
-    cfg = config if config is not None else PerceptionConfig()
-    try:
-        ranges = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
-    except (TypeError, ValueError):
-        return Detections.empty()
-    if ranges.ndim != 1:
-        return Detections.empty()
-    angle_min = float(scan.angle_min_rad)
-    angle_inc = float(scan.angle_increment_rad)
-    range_min = max(float(scan.range_min_m), 1e-6) if math.isfinite(scan.range_min_m) else 1e-6
-    range_max = float(scan.range_max_m)
-    if (
-        ranges.shape[0] == 0
-        or not (math.isfinite(angle_min) and math.isfinite(angle_inc) and abs(angle_inc) > 1e-9)
-        or not (math.isfinite(range_max) and range_max > range_min)
-    ):
-        return Detections.empty(ranges.shape[0])
-    centres, bounds, rms, labels, walls = _segment_kernel(
-        ranges,
-        angle_min,
-        angle_inc,
-        range_min,
-        range_max,
-        cfg.obstacle_radius_m,
-        cfg.breakpoint_lambda_rad,
-        cfg.range_noise_std_m,
-        cfg.max_gap_beams,
-        cfg.min_points,
-        cfg.split_tolerance_m,
-        cfg.max_obstacle_chord_m,
-        cfg.wall_max_rms_m,
-        cfg.circle_max_rms_m,
-        cfg.curvature_ratio,
-        cfg.wall_clearance_fraction,
-        cfg.wall_end_margin_m,
+    raw = segment_raw(scan, kernel_params(config if config is not None else PerceptionConfig()))
+    if raw is None:
+        n = scan.ranges_m.shape[0] if isinstance(scan.ranges_m, np.ndarray) and scan.ranges_m.ndim == 1 else 0
+        return Detections.empty(n)
+    return detections_from_raw(*raw)
+
+
+def kernel_params(cfg: PerceptionConfig) -> FloatArray:
+    """The segmentation constants of ``cfg`` packed for the compiled kernel (compute once, reuse)."""
+    return np.array(
+        [
+            cfg.obstacle_radius_m,
+            cfg.breakpoint_lambda_rad,
+            cfg.range_noise_std_m,
+            cfg.max_gap_beams,
+            cfg.min_points,
+            cfg.split_tolerance_m,
+            cfg.max_obstacle_chord_m,
+            cfg.wall_max_rms_m,
+            cfg.circle_max_rms_m,
+            cfg.curvature_ratio,
+            cfg.wall_clearance_fraction,
+            cfg.wall_end_margin_m,
+        ],
+        dtype=np.float64,
     )
+
+
+RawDetections = tuple[FloatArray, NDArray[np.int8], FloatArray]
+"""Kernel output: ``(K, 6)`` rows ``cx, cy, first_beam, last_beam, n_points, fit_rms``, labels, walls."""
+
+
+def segment_raw(scan: Scan, params: FloatArray) -> RawDetections | None:
+    """The kernel on ``scan`` with packed ``params``; ``None`` for a malformed scan (no detection)."""
+    ranges = scan.ranges_m
+    if not (isinstance(ranges, np.ndarray) and ranges.dtype == np.float64 and ranges.flags.c_contiguous):
+        try:
+            ranges = np.ascontiguousarray(ranges, dtype=np.float64)
+        except (TypeError, ValueError):
+            return None
+    if ranges.ndim != 1 or ranges.shape[0] == 0:
+        return None
+    try:
+        angle_min = float(scan.angle_min_rad)
+        angle_inc = float(scan.angle_increment_rad)
+        range_min = float(scan.range_min_m)
+        range_max = float(scan.range_max_m)
+    except (TypeError, ValueError):
+        return None
+    if not (
+        math.isfinite(angle_min)
+        and math.isfinite(angle_inc)
+        and abs(angle_inc) > 1e-9
+        and math.isfinite(range_max)
+        and math.isfinite(range_min)
+        and range_max > max(range_min, 0.0)
+    ):
+        return None
+    return _segment_kernel(ranges, angle_min, angle_inc, max(range_min, 1e-6), range_max, params)
+
+
+def detections_from_raw(det: FloatArray, labels: NDArray[np.int8], walls: FloatArray) -> Detections:
+    """Wrap the kernel's output in a :class:`Detections` record."""
     return Detections(
-        centres_robot=centres,
-        first_beam=bounds[:, 0].copy(),
-        last_beam=bounds[:, 1].copy(),
-        n_points=bounds[:, 2].copy(),
-        fit_rms_m=rms,
+        centres_robot=det[:, 0:2].copy(),
+        first_beam=det[:, 2].astype(np.int64),
+        last_beam=det[:, 3].astype(np.int64),
+        n_points=det[:, 4].astype(np.int64),
+        fit_rms_m=det[:, 5].copy(),
         beam_labels=labels,
         walls_robot=walls.reshape(-1, 2, 2),
     )
@@ -263,24 +291,20 @@ def _iepf_vertices(xs: FloatArray, ys: FloatArray, s: int, e: int, tol: float, f
 
 @njit(cache=True)
 def _segment_kernel(
-    ranges: FloatArray,
-    angle_min: float,
-    angle_inc: float,
-    range_min: float,
-    range_max: float,
-    radius: float,
-    lam: float,
-    sigma: float,
-    max_gap_beams: int,
-    min_points: int,
-    split_tol: float,
-    max_chord: float,
-    wall_max_rms: float,
-    circle_max_rms: float,
-    curvature_ratio: float,
-    wall_clearance_fraction: float,
-    wall_end_margin: float,
-) -> tuple[FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int8], FloatArray]:
+    ranges: FloatArray, angle_min: float, angle_inc: float, range_min: float, range_max: float, params: FloatArray
+) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
+    radius = params[0]
+    lam = params[1]
+    sigma = params[2]
+    max_gap_beams = int(params[3])
+    min_points = int(params[4])
+    split_tol = params[5]
+    max_chord = params[6]
+    wall_max_rms = params[7]
+    circle_max_rms = params[8]
+    curvature_ratio = params[9]
+    wall_clearance_fraction = params[10]
+    wall_end_margin = params[11]
     n = ranges.shape[0]
     labels = np.full(n, -1, dtype=np.int8)
     # 1. valid beams -> points, in an order rotated so that no segment straddles the seam
@@ -291,9 +315,8 @@ def _segment_kernel(
         if r >= range_min and r <= range_max:  # false for nan and inf
             idx0[m] = i
             m += 1
-    empty_c = np.zeros((0, 2))
     if m == 0:
-        return empty_c, np.zeros((0, 3), dtype=np.int64), np.zeros(0), labels, np.zeros((0, 4))
+        return np.zeros((0, 6)), labels, np.zeros((0, 4))
     dphi = abs(angle_inc)
     full_circle = abs(dphi * n - 2.0 * math.pi) < 0.5 * dphi
     # link[k]: point k joins point k+1 (link[m-1]: the last joins the first across the seam)
@@ -403,9 +426,7 @@ def _segment_kernel(
         s = e + 1
 
     # 4. candidates: known-radius circle, against the line and against the walls found
-    centres = np.empty((n_cand, 2))
-    bounds = np.empty((n_cand, 3), dtype=np.int64)
-    rms_out = np.empty(n_cand)
+    det = np.empty((n_cand, 6))
     k_out = 0
     for c in range(n_cand):
         a = cand[c, 0]
@@ -417,19 +438,19 @@ def _segment_kernel(
             for w in range(n_walls):
                 ok = ok and not _behind_wall(cx, cy, walls, w, radius * wall_clearance_fraction, wall_end_margin)
         if ok:
-            centres[k_out, 0] = cx
-            centres[k_out, 1] = cy
-            bounds[k_out, 0] = beam[a]
-            bounds[k_out, 1] = beam[b]
-            bounds[k_out, 2] = b - a + 1
-            rms_out[k_out] = c_rms
+            det[k_out, 0] = cx
+            det[k_out, 1] = cy
+            det[k_out, 2] = beam[a]
+            det[k_out, 3] = beam[b]
+            det[k_out, 4] = b - a + 1
+            det[k_out, 5] = c_rms
             k_out += 1
             for j in range(a, b + 1):
                 labels[beam[j]] = 2
         elif l_rms <= wall_max_rms:
             for j in range(a, b + 1):
                 labels[beam[j]] = 1
-    return centres[:k_out].copy(), bounds[:k_out].copy(), rms_out[:k_out].copy(), labels, walls[:n_walls].copy()
+    return det[:k_out].copy(), labels, walls[:n_walls].copy()
 
 
 @njit(cache=True)

@@ -1,0 +1,216 @@
+"""Hand-written controllers that read the same observation vector as the learned policies.
+
+``baseline:NAME`` in a policy spec resolves here. Options follow a ``?``: ``baseline:cp-avoid?k=4&
+scan_sectors=90&perception=lidar`` (the policy's ``name`` is always this canonical spec, so worker
+processes can rebuild the identical controller from it).
+
+- ``go-to-goal``: turns toward the goal bearing and drives at it, slowing when the heading error is
+  large; it ignores the crowd (the lower bound every navigation policy must beat).
+- ``cp-avoid``: a dynamic-window controller. It samples ``(v, w)`` arcs over a short horizon, predicts
+  the K obstacle slots of ``o_co`` at constant velocity and treats the scan returns of ``o_l`` as static
+  points, rejects arcs that come within the robot radius plus a margin, and scores the rest by progress
+  toward the goal (from ``o_g``), clearance and speed, with a penalty on approaching each slot weighted
+  by the slot's collision probability. High-CP obstacles therefore slow it down and push it aside.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.agents.policy import ObservationSpec, Policy
+from risknav.config import ConfigError, LidarConfig, ObservationConfig, RobotConfig
+
+SLOT_SIZE = 6
+GOAL_PARTS = 3
+EGO_PARTS = 2
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each part of the observation lies (SPEC 6) for ``scan_sectors`` and ``k``."""
+
+    scan_sectors: int
+    k: int
+
+    @property
+    def size(self) -> int:
+        return self.scan_sectors + GOAL_PARTS + EGO_PARTS + SLOT_SIZE * self.k
+
+    def goal(self, obs: NDArray[np.float32]) -> tuple[float, float]:
+        """Goal distance (scaled, as observed) and bearing (rad, robot frame)."""
+        s = self.scan_sectors
+        return float(obs[s]), math.atan2(float(obs[s + 1]), float(obs[s + 2]))
+
+    def ego(self, obs: NDArray[np.float32]) -> tuple[float, float]:
+        s = self.scan_sectors + GOAL_PARTS
+        return float(obs[s]), float(obs[s + 1])
+
+    def slots(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        start = self.scan_sectors + GOAL_PARTS + EGO_PARTS
+        return obs[start : start + SLOT_SIZE * self.k].reshape(self.k, SLOT_SIZE)
+
+
+def _to_action(v_mps: float, w_radps: float, robot: RobotConfig) -> NDArray[np.float32]:
+    a0 = 2.0 * min(1.0, max(0.0, v_mps / robot.max_v_mps)) - 1.0
+    a1 = min(1.0, max(-1.0, w_radps / robot.max_w_radps))
+    return np.array([a0, a1], dtype=np.float32)
+
+
+class _Baseline:
+    kind = ""
+
+    def __init__(self, k: int = 1, scan_sectors: int = 360, perception: str = "oracle") -> None:
+        if k < 1:
+            raise ConfigError(f"baseline {self.kind}: k must be >= 1, got {k}")
+        if scan_sectors < 1 or LidarConfig().n_beams % scan_sectors:
+            raise ConfigError(f"baseline {self.kind}: scan_sectors must divide {LidarConfig().n_beams}, "
+                              f"got {scan_sectors}")
+        self.observation = ObservationSpec(k=k, scan_sectors=scan_sectors, perception=perception)
+        self.layout = ObservationLayout(scan_sectors, k)
+        self.observation_size: int | None = self.layout.size
+        self.robot = RobotConfig()
+        self.lidar = LidarConfig()
+        self.obs_cfg = ObservationConfig()
+        self.name = f"baseline:{self.kind}?k={k}&scan_sectors={scan_sectors}&perception={perception}"
+
+    def _check(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape != (self.layout.size,):
+            raise ValueError(f"{self.name}: observation of shape {obs.shape}, expected ({self.layout.size},)")
+        return obs
+
+    def _goal_command(self, bearing: float) -> tuple[float, float]:
+        """Turn toward the goal; drive at full speed when facing it, stop turning in place beyond 60 deg."""
+        w = max(-self.robot.max_w_radps, min(self.robot.max_w_radps, 2.5 * bearing))
+        v = self.robot.max_v_mps * max(0.0, 1.0 - abs(bearing) / (math.pi / 3))
+        return v, w
+
+
+class GoToGoal(_Baseline):
+    """Drives at the goal and ignores the crowd."""
+
+    kind = "go-to-goal"
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        obs = self._check(obs)
+        _, bearing = self.layout.goal(obs)
+        return _to_action(*self._goal_command(bearing), self.robot)
+
+
+class CPAvoid(_Baseline):
+    """Dynamic-window avoidance of the observed obstacles, weighted by their collision probability."""
+
+    kind = "cp-avoid"
+    horizon_s = 1.5
+    samples = 10
+    margin_m = 0.03  # kept beyond the robot radius on every admissible arc
+    comfort_m = 0.2  # surface distance below which an arc is penalised
+    obstacle_radius_m = 0.0505
+
+    def __init__(self, k: int = 4, scan_sectors: int = 360, perception: str = "oracle") -> None:
+        super().__init__(k, scan_sectors, perception)
+        rc = self.robot
+        v = np.linspace(0.0, rc.max_v_mps, 6)
+        w = np.linspace(-rc.max_w_radps, rc.max_w_radps, 17)
+        vv, ww = np.meshgrid(v, w, indexing="ij")
+        self.cand_v, self.cand_w = vv.ravel(), ww.ravel()
+        t = np.linspace(self.horizon_s / self.samples, self.horizon_s, self.samples)
+        self.t = t
+        # robot positions along each arc, in the robot frame of now: (C, T)
+        wt = self.cand_w[:, None] * t[None, :]
+        straight = np.abs(self.cand_w) < 1e-6
+        safe_w = np.where(straight, 1.0, self.cand_w)[:, None]
+        self.arc_x = np.where(straight[:, None], self.cand_v[:, None] * t, self.cand_v[:, None] * np.sin(wt) / safe_w)
+        self.arc_y = np.where(straight[:, None], 0.0, self.cand_v[:, None] * (1 - np.cos(wt)) / safe_w)
+        self.arc_theta = wt
+        n = self.lidar.n_beams
+        per = n // scan_sectors
+        centre_beam = np.arange(scan_sectors) * per + (per - 1) / 2.0
+        self.sector_angle = 2.0 * np.pi * centre_beam / n
+        # the horizon's early part matters most: nearer samples weigh more in the clearance penalty
+        self.time_weight = 1.0 / (1.0 + t)
+
+    def _points(self, obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        ranges = obs[: self.layout.scan_sectors].astype(np.float64)
+        hit = ranges < 0.999
+        r = ranges[hit] * self.lidar.range_max_m
+        a = self.sector_angle[hit]
+        return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        obs = self._check(obs)
+        rc = self.robot
+        goal_scaled, bearing = self.layout.goal(obs)
+        goal_m = goal_scaled * self.obs_cfg.goal_distance_scale_m
+        gx, gy = goal_m * math.cos(bearing), goal_m * math.sin(bearing)
+        v_now = self.layout.ego(obs)[0] * rc.max_v_mps
+        # static points (scan returns): surface distance of each arc sample, (C, T)
+        pts = self._points(obs)
+        clear = np.full(self.arc_x.shape, np.inf)
+        if pts.shape[0]:
+            dx = self.arc_x[:, :, None] - pts[None, None, :, 0]
+            dy = self.arc_y[:, :, None] - pts[None, None, :, 1]
+            clear = np.sqrt((dx * dx + dy * dy).min(axis=2))
+        # moving obstacles (valid slots): constant-velocity prediction, CP-weighted penalty
+        slots = self.layout.slots(obs)
+        valid = slots[:, 5] > 0.5
+        penalty = np.zeros(self.cand_v.shape[0])
+        if valid.any():
+            s = slots[valid].astype(np.float64)
+            scale = self.obs_cfg.obstacle_velocity_scale_mps
+            px, py = s[:, 0] * self.lidar.range_max_m, s[:, 1] * self.lidar.range_max_m
+            vx, vy = s[:, 2] * scale + v_now, s[:, 3] * scale  # relative -> obstacle's own velocity
+            ox = px[None, :] + vx[None, :] * self.t[:, None]  # (T, M)
+            oy = py[None, :] + vy[None, :] * self.t[:, None]
+            dx = self.arc_x[:, :, None] - ox[None, :, :]
+            dy = self.arc_y[:, :, None] - oy[None, :, :]
+            d_obs = np.sqrt(dx * dx + dy * dy) - self.obstacle_radius_m  # (C, T, M)
+            clear = np.minimum(clear, d_obs.min(axis=2))
+            short = np.clip(self.comfort_m + 0.1 - d_obs, 0.0, None) / (self.comfort_m + 0.1)
+            weight = 1.0 + 4.0 * s[:, 4]
+            penalty = (short * self.time_weight[None, :, None] * weight[None, None, :]).sum(axis=(1, 2))
+        min_clear = clear.min(axis=1)
+        admissible = min_clear > rc.radius_m + self.margin_m
+        if not admissible.any():  # boxed in: take the arc that keeps the most room
+            best = int(np.argmax(min_clear - 0.01 * penalty))
+            return _to_action(float(self.cand_v[best]), float(self.cand_w[best]), rc)
+        end_x, end_y, end_th = self.arc_x[:, -1], self.arc_y[:, -1], self.arc_theta[:, -1]
+        progress = (goal_m - np.hypot(gx - end_x, gy - end_y)) / (rc.max_v_mps * self.horizon_s)
+        end_bearing = np.arctan2(gy - end_y, gx - end_x) - end_th
+        facing = np.cos(end_bearing)
+        comfort = np.clip(min_clear - rc.radius_m, 0.0, self.comfort_m) / self.comfort_m
+        score = 1.0 * progress + 0.25 * facing + 0.5 * comfort - 0.15 * penalty
+        if goal_m < 0.4:  # near the goal only progress matters
+            score = progress + 0.1 * comfort
+        score = np.where(admissible, score, -np.inf)
+        best = int(np.argmax(score))
+        return _to_action(float(self.cand_v[best]), float(self.cand_w[best]), rc)
+
+
+BASELINES: dict[str, Callable[..., _Baseline]] = {
+    GoToGoal.kind: GoToGoal,
+    CPAvoid.kind: CPAvoid,
+}
+_OPTIONS = {"k": int, "scan_sectors": int, "perception": str}
+
+
+def make_baseline(name: str) -> Policy:
+    """A baseline by ``NAME`` or ``NAME?key=value&...`` (keys: ``k``, ``scan_sectors``, ``perception``)."""
+    kind, _, query = name.partition("?")
+    if kind not in BASELINES:
+        raise ConfigError(f"unknown baseline '{kind}' (known: {', '.join(sorted(BASELINES))})")
+    options: dict[str, object] = {}
+    for item in filter(None, query.split("&")):
+        key, sep, value = item.partition("=")
+        if not sep or key not in _OPTIONS:
+            raise ConfigError(f"baseline '{kind}': bad option '{item}' (known: {', '.join(_OPTIONS)})")
+        try:
+            options[key] = _OPTIONS[key](value)
+        except ValueError:
+            raise ConfigError(f"baseline '{kind}': option '{key}' must be an integer, got '{value}'") from None
+    return BASELINES[kind](**options)

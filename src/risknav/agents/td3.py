@@ -1,0 +1,104 @@
+"""TD3 wiring (Stable-Baselines3) and the compact, torch-free policy file.
+
+A trained actor is exported as a ``.npz`` holding its layer weights and a JSON header (observation
+settings, network shape, training provenance). Evaluating such a file needs numpy only: the forward pass
+(Linear-ReLU ... Linear-tanh, SB3's TD3 actor) is reproduced exactly, so shipped policies load in
+milliseconds on any CPU and evaluation never pays for importing torch.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.agents.policy import ObservationSpec
+from risknav.config import ConfigError
+
+FORMAT = "risknav-policy-v1"
+
+
+class MlpPolicy:
+    """A deterministic actor ``a = tanh(W_n relu(... relu(W_0 o + b_0)))`` in numpy."""
+
+    def __init__(self, weights: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
+                 observation: ObservationSpec, name: str, meta: dict[str, Any]) -> None:
+        self.weights = weights
+        self.observation = observation
+        self.name = name
+        self.meta = meta
+        self.observation_size: int | None = int(weights[0][0].shape[1])
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        x = np.asarray(obs, dtype=np.float32)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(self.weights):
+            x = w @ x + b
+            x = np.tanh(x) if i == last else np.maximum(x, 0.0)
+        return x.astype(np.float32)
+
+
+def save_policy_file(path: str | Path, weights: list[tuple[NDArray[Any], NDArray[Any]]],
+                     observation: ObservationSpec, meta: dict[str, Any]) -> Path:
+    p = Path(path)
+    header = {"format": FORMAT, "observation": observation.__dict__, **meta}
+    arrays: dict[str, Any] = {"header": np.array(json.dumps(header))}
+    for i, (w, b) in enumerate(weights):
+        arrays[f"w{i}"] = np.asarray(w, np.float32)
+        arrays[f"b{i}"] = np.asarray(b, np.float32)
+    tmp = p.with_name(p.name + ".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(p)
+    return p
+
+
+def load_policy_file(path: str | Path, name: str | None = None) -> MlpPolicy:
+    """Load a ``.npz`` policy file; a malformed file is a one-line :class:`ConfigError`."""
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            header = json.loads(str(data["header"]))
+            n = sum(1 for k in data.files if k.startswith("w"))
+            weights = [(data[f"w{i}"], data[f"b{i}"]) for i in range(n)]
+    except (OSError, KeyError, ValueError) as exc:
+        raise ConfigError(f"{p}: not a risknav policy file ({exc})") from None
+    if header.get("format") != FORMAT or not weights:
+        raise ConfigError(f"{p}: not a risknav policy file (format {header.get('format')!r})")
+    for i in range(1, len(weights)):
+        if weights[i][0].shape[1] != weights[i - 1][0].shape[0]:
+            raise ConfigError(f"{p}: layer {i} shape {weights[i][0].shape} does not follow layer {i - 1}")
+    if weights[-1][0].shape[0] != 2:
+        raise ConfigError(f"{p}: the policy outputs {weights[-1][0].shape[0]} actions, expected 2")
+    try:
+        obs = ObservationSpec(**header["observation"])
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(f"{p}: bad observation header ({exc})") from None
+    return MlpPolicy(weights, obs, name or str(p), header)
+
+
+def actor_weights(model: Any) -> list[tuple[NDArray[np.float32], NDArray[np.float32]]]:
+    """The actor's Linear layers of an SB3 TD3 model, in order, as numpy arrays."""
+    import torch
+
+    layers = [m for m in model.policy.actor.mu if isinstance(m, torch.nn.Linear)]
+    return [(m.weight.detach().cpu().numpy().copy(), m.bias.detach().cpu().numpy().copy()) for m in layers]
+
+
+def load_td3_policy(path: Path, name: str) -> MlpPolicy:
+    """A policy from a ``.npz`` policy file, or the actor of a full SB3 ``.zip`` written by training."""
+    if path.suffix == ".npz":
+        return load_policy_file(path, name)
+    meta_path = path.with_name("policy_meta.json")
+    try:
+        from stable_baselines3 import TD3
+
+        model = TD3.load(str(path), device="cpu")
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        raise ConfigError(f"{path}: cannot load as a TD3 model ({exc})") from None
+    obs = ObservationSpec()
+    if meta_path.is_file():
+        obs = ObservationSpec(**json.loads(meta_path.read_text())["observation"])
+    return MlpPolicy(actor_weights(model), obs, name, {"source": str(path)})

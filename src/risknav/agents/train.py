@@ -1,0 +1,296 @@
+"""Training a TD3 crowd-navigation policy, top to bottom (cleanrl-style), on Stable-Baselines3.
+
+A run folder ``runs/{scenario}__{exp}__{seed}__{time}/`` holds the resolved config, the git commit,
+package versions, logs (CSV, TensorBoard when installed), periodic validation results, checkpoints for
+resuming after a kill, and the exported policies (``policy.npz`` = best on validation, ``final.npz``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from risknav.agents.policy import ObservationSpec
+from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
+from risknav.config import ConfigError, from_mapping
+from risknav.env import CrowdNavEnv
+
+VALIDATION_SEED = 900_000  # validation episodes; training seeds stay below, evaluation starts at 1,000,000
+TEST_SUITE = ("crossing-20", "towards-20", "ahead-20", "random-20")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every choice of a training run. The defaults are the shipped ``pretrained:k1`` recipe's base."""
+
+    scenario: str = "train"
+    exp_name: str = "td3"
+    seed: int = 0
+    total_steps: int = 300_000
+    n_envs: int = 4
+    k: int = 1
+    cp: str = "full"
+    perception: str = "lidar"
+    scan_sectors: int = 360
+    reward: str = "paper"
+    net_arch: tuple[int, ...] = (256, 256)
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    batch_size: int = 256
+    buffer_size: int = 300_000
+    learning_starts: int = 5_000
+    train_freq: int = 1
+    gradient_steps: int = 1
+    policy_delay: int = 2
+    target_noise: float = 0.2
+    target_noise_clip: float = 0.5
+    action_noise_std: float = 0.2
+    fused_adam: bool = True
+    torch_threads: int = 1
+    eval_every_steps: int = 20_000
+    eval_train_episodes: int = 30
+    eval_test_episodes: int = 10
+    eval_max_steps: int = 600
+    checkpoint_every_steps: int = 50_000
+
+    def __post_init__(self) -> None:
+        if self.total_steps < 1 or self.n_envs < 1 or self.batch_size < 1:
+            raise ValueError("total_steps, n_envs and batch_size must be >= 1")
+        if not all(h > 0 for h in self.net_arch):
+            raise ValueError("net_arch sizes must be > 0")
+        if self.seed < 0 or self.seed + self.n_envs > VALIDATION_SEED:
+            raise ValueError(f"seed must lie in [0, {VALIDATION_SEED - self.n_envs}] (training seed range)")
+
+    @property
+    def observation(self) -> ObservationSpec:
+        return ObservationSpec(k=self.k, cp=self.cp, scan_sectors=self.scan_sectors,
+                               perception=self.perception)
+
+
+def load_train_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """A config from a TOML file (strict keys) with command-line overrides applied on top."""
+    data: dict[str, Any] = {}
+    where = "train config"
+    if path is not None:
+        where = str(path)
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    data.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    return from_mapping(TrainConfig, data, where)
+
+
+def make_env(cfg: TrainConfig, scenario: str | None = None) -> CrowdNavEnv:
+    return CrowdNavEnv(scenario=scenario or cfg.scenario, k=cfg.k, cp=cfg.cp, perception=cfg.perception,
+                       scan_sectors=cfg.scan_sectors, reward=cfg.reward)
+
+
+def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
+    """Success rate on held-out validation seeds: the training crowd and the four paper tests."""
+    out: dict[str, float] = {}
+    plan = [(cfg.scenario, cfg.eval_train_episodes)] + [(s, cfg.eval_test_episodes) for s in TEST_SUITE]
+    for scenario, episodes in plan:
+        if episodes <= 0:
+            continue
+        env = make_env(cfg, scenario)
+        wins = 0
+        for i in range(episodes):
+            obs, _ = env.reset(seed=VALIDATION_SEED + i)
+            for _ in range(cfg.eval_max_steps):
+                obs, _, terminated, truncated, info = env.step(policy.act(obs))
+                if terminated or truncated:
+                    break
+            wins += info["outcome"] == "success"
+        out[scenario] = wins / episodes
+    tests = [out[s] for s in TEST_SUITE if s in out]
+    out["tests_mean"] = float(np.mean(tests)) if tests else math.nan
+    out["score"] = float(np.mean(list(out.values())))
+    return out
+
+
+def provenance(cfg: TrainConfig) -> dict[str, Any]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return {
+        "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(cfg).items()},
+        "git_commit": commit,
+        "command": " ".join(sys.argv),
+        "versions": {"python": platform.python_version(), "numpy": np.__version__,
+                     "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
+                     "gymnasium": gymnasium.__version__},
+        "machine": platform.platform(),
+    }
+
+
+def _callback_class() -> type:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RunCallback(BaseCallback):  # type: ignore[misc]
+        """Progress bar, periodic validation with best-policy export, and resumable checkpoints."""
+
+        def __init__(self, cfg: TrainConfig, run_dir: Path, start_wall: float) -> None:
+            super().__init__()
+            self.cfg, self.run_dir, self.start_wall = cfg, run_dir, start_wall
+            self.next_eval = cfg.eval_every_steps
+            self.next_ckpt = cfg.checkpoint_every_steps
+            self.best = -1.0
+            self.bar: Any = None
+            self.outcomes: list[str] = []
+
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.next_eval = (self.num_timesteps // self.cfg.eval_every_steps + 1) * self.cfg.eval_every_steps
+            self.next_ckpt = ((self.num_timesteps // self.cfg.checkpoint_every_steps + 1)
+                              * self.cfg.checkpoint_every_steps)
+            state = self.run_dir / "best.json"
+            if state.is_file():
+                self.best = float(json.loads(state.read_text())["score"])
+            self.bar = tqdm(total=self.cfg.total_steps, initial=self.num_timesteps, unit="step",
+                            desc="train", file=sys.stderr, mininterval=2.0)
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if info.get("outcome") in ("success", "collision", "timeout"):
+                    self.outcomes.append(info["outcome"])
+            self.bar.update(self.model.n_envs)
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += self.cfg.eval_every_steps
+                self._evaluate()
+            if self.num_timesteps >= self.next_ckpt:
+                self.next_ckpt += self.cfg.checkpoint_every_steps
+                self._checkpoint()
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+        def _evaluate(self) -> None:
+            policy = MlpPolicy(actor_weights(self.model), self.cfg.observation, "validation", {})
+            t0 = time.perf_counter()
+            result = validate(policy, self.cfg)
+            recent = self.outcomes[-200:]
+            row = {"timesteps": self.num_timesteps, "wall_s": round(time.time() - self.start_wall, 1),
+                   "train_success_recent": (recent.count("success") / len(recent)) if recent else 0.0,
+                   "validate_s": round(time.perf_counter() - t0, 1), **result}
+            path = self.run_dir / "validation.csv"
+            new = not path.exists()
+            with path.open("a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(row))
+                if new:
+                    w.writeheader()
+                w.writerow(row)
+            for key, value in result.items():
+                self.logger.record(f"validation/{key}", value)
+            self.bar.write(f"[{self.num_timesteps} steps, {row['wall_s']:.0f} s] validation "
+                           + " ".join(f"{k}={v:.2f}" for k, v in result.items()))
+            export_policy(self.model, self.cfg, self.run_dir / "checkpoints" / f"policy_{self.num_timesteps}.npz",
+                          {"timesteps": self.num_timesteps, "validation": result})
+            if result["score"] > self.best:
+                self.best = result["score"]
+                export_policy(self.model, self.cfg, self.run_dir / "policy.npz",
+                              {"timesteps": self.num_timesteps, "validation": result})
+                (self.run_dir / "best.json").write_text(json.dumps({"score": self.best, **row}))
+
+        def _checkpoint(self) -> None:
+            ck = self.run_dir / "checkpoints"
+            self.model.save(ck / "latest_model.zip")
+            self.model.save_replay_buffer(ck / "latest_replay.pkl")
+            (ck / "latest.json").write_text(json.dumps({"timesteps": self.num_timesteps}))
+
+    return RunCallback
+
+
+def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"algorithm": "TD3", "net_arch": list(cfg.net_arch), "train_config": provenance(cfg)["config"],
+            **extra}
+    return save_policy_file(path, actor_weights(model), cfg.observation, meta)
+
+
+def train(cfg: TrainConfig, runs_dir: str | Path = "runs", resume: str | Path | None = None) -> Path:
+    """Run (or resume) training; returns the run folder."""
+    import torch
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    torch.set_num_threads(cfg.torch_threads)
+    if resume is not None:
+        run_dir = Path(resume)
+        saved = json.loads((run_dir / "run.json").read_text())
+        cfg = replace(from_mapping(TrainConfig, saved["config"], str(run_dir / "run.json")),
+                      total_steps=cfg.total_steps)
+    else:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(runs_dir) / f"{cfg.scenario}__{cfg.exp_name}__{cfg.seed}__{stamp}"
+        run_dir.mkdir(parents=True, exist_ok=False)
+        (run_dir / "run.json").write_text(json.dumps(provenance(cfg), indent=2))
+    (run_dir / "checkpoints").mkdir(exist_ok=True)
+
+    def factory(i: int) -> Any:
+        return lambda: Monitor(make_env(cfg))
+
+    venv = DummyVecEnv([factory(i) for i in range(cfg.n_envs)])
+    venv.seed(cfg.seed)
+    formats = ["csv"]
+    try:
+        import tensorboard  # noqa: F401
+
+        formats.append("tensorboard")
+    except ImportError:
+        pass
+    logger = configure(str(run_dir / "logs"), formats)
+    ckpt = run_dir / "checkpoints" / "latest_model.zip"
+    if resume is not None and ckpt.is_file():
+        model = TD3.load(str(ckpt), env=venv, device="cpu")
+        model.load_replay_buffer(run_dir / "checkpoints" / "latest_replay.pkl")
+        reset = False
+    else:
+        n_actions = venv.action_space.shape[0]
+        model = TD3(
+            "MlpPolicy", venv, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+            learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
+            train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, policy_delay=cfg.policy_delay,
+            target_policy_noise=cfg.target_noise, target_noise_clip=cfg.target_noise_clip,
+            action_noise=NormalActionNoise(np.zeros(n_actions), cfg.action_noise_std * np.ones(n_actions)),
+            policy_kwargs={"net_arch": list(cfg.net_arch),
+                           "optimizer_kwargs": {"fused": True} if cfg.fused_adam else {}},
+            seed=cfg.seed, device="cpu", verbose=0,
+        )
+        reset = True
+    model.set_logger(logger)
+    callback = _callback_class()(cfg, run_dir, time.time())
+    remaining = cfg.total_steps - (0 if reset else model.num_timesteps)
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset,
+                    log_interval=10)
+    export_policy(model, cfg, run_dir / "final.npz", {"timesteps": int(model.num_timesteps)})
+    if not (run_dir / "policy.npz").exists():
+        export_policy(model, cfg, run_dir / "policy.npz", {"timesteps": int(model.num_timesteps)})
+    venv.close()
+    return run_dir
