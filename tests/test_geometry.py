@@ -123,7 +123,14 @@ def _integrate_numerically(x, y, th, v, w, dt, n=20000):  # type: ignore[no-unty
 
 @pytest.mark.parametrize(
     ("v", "w", "dt"),
-    [(0.22, 2.0, 0.15), (0.22, -2.0, 0.15), (0.1, 0.5, 1.0), (0.2, -1.3, 3.0), (0.0, 1.0, 0.5), (0.15, 1e-6, 0.3)],
+    [
+        (0.22, 2.0, 0.15),
+        (0.22, -2.0, 0.15),
+        (0.1, 0.5, 1.0),
+        (0.2, -1.3, 3.0),
+        (0.0, 1.0, 0.5),
+        (0.15, 1e-6, 0.3),
+    ],
 )
 def test_unicycle_arc_matches_fine_integration(v: float, w: float, dt: float) -> None:
     x0, y0, th0 = 0.3, -0.7, 2.9

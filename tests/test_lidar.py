@@ -17,8 +17,15 @@ NO_CIRCLES = np.zeros((0, 3))
 
 
 def _cast(x, y, th, segments=NO_SEGMENTS, circles=NO_CIRCLES, range_max=0.6):  # type: ignore[no-untyped-def]
-    return cast_rays(float(x), float(y), float(th), ANGLES, np.ascontiguousarray(segments, dtype=np.float64),
-                     np.ascontiguousarray(circles, dtype=np.float64), float(range_max))
+    return cast_rays(
+        float(x),
+        float(y),
+        float(th),
+        ANGLES,
+        np.ascontiguousarray(segments, dtype=np.float64),
+        np.ascontiguousarray(circles, dtype=np.float64),
+        float(range_max),
+    )
 
 
 def test_beam_angles_convention() -> None:
@@ -154,8 +161,9 @@ def test_noise_and_dropout_seeded_and_in_range() -> None:
         # beams with no return stay without a return
         assert np.all(np.isinf(out[np.isinf(base)]))
     # the input is not modified in place
-    np.testing.assert_array_equal(base, _cast(0, 0, 0, segments=arena_segments(0.9, 0.9),
-                                              circles=[[0.25, 0.1, 0.05]]))
+    np.testing.assert_array_equal(
+        base, _cast(0, 0, 0, segments=arena_segments(0.9, 0.9), circles=[[0.25, 0.1, 0.05]])
+    )
 
 
 def test_noise_statistics_and_dropout_rate() -> None:

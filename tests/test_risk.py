@@ -201,8 +201,9 @@ def test_vectorised_equals_loop_and_reference() -> None:
     rp, rv, op, ov, radius = _random_case(200, 9)
     res = collision_probability(rp, rv, op, ov, radius, robot_radius=0.12, alpha=0.3, dt=0.2)
     for i in range(op.shape[0]):
-        one = collision_probability(rp, rv, op[i : i + 1], ov[i : i + 1], radius[i : i + 1],
-                                    robot_radius=0.12, alpha=0.3, dt=0.2)
+        one = collision_probability(
+            rp, rv, op[i : i + 1], ov[i : i + 1], radius[i : i + 1], robot_radius=0.12, alpha=0.3, dt=0.2
+        )
         assert one.cp[0] == res.cp[i]
         assert one.p_ttc[0] == res.p_ttc[i]
         assert one.p_dto[0] == res.p_dto[i]
@@ -227,8 +228,9 @@ def test_time_to_collision_function_matches_cp() -> None:
     np.testing.assert_array_equal(ttc, res.ttc)
     np.testing.assert_array_equal(in_collision_cone(op - rp, rv - ov, R_ROBOT + radius), np.isfinite(ttc))
     # scalar combined radius broadcasts
-    np.testing.assert_array_equal(time_to_collision(op - rp, rv - ov, 0.2),
-                                  time_to_collision(op - rp, rv - ov, np.full(100, 0.2)))
+    np.testing.assert_array_equal(
+        time_to_collision(op - rp, rv - ov, 0.2), time_to_collision(op - rp, rv - ov, np.full(100, 0.2))
+    )
 
 
 def test_radius_scalar_equals_array() -> None:
@@ -246,8 +248,9 @@ def test_empty_obstacles() -> None:
 
 
 def test_result_is_named_tuple_with_fields() -> None:
-    res = collision_probability(np.zeros(2), np.array([0.1, 0.0]), np.array([[0.5, 0.0]]), np.zeros((1, 2)),
-                                0.05)
+    res = collision_probability(
+        np.zeros(2), np.array([0.1, 0.0]), np.array([[0.5, 0.0]]), np.zeros((1, 2)), 0.05
+    )
     assert res._fields == ("cp", "p_ttc", "p_dto", "ttc")
 
 
@@ -264,19 +267,22 @@ def test_result_is_named_tuple_with_fields() -> None:
         (np.zeros(2), np.zeros(2), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 1))),
         (np.zeros(2), np.zeros(2), np.zeros((3, 2, 1)), np.zeros((3, 2)), 0.05),
     ],
-    ids=["robot_pos3", "robot_vel1", "obs_pos_cols3", "obs_vel_rows4", "obs_vel_rows2", "radius4",
-         "radius2d", "obs_pos3d"],
+    ids=[
+        "robot_pos3",
+        "robot_vel1",
+        "obs_pos_cols3",
+        "obs_vel_rows4",
+        "obs_vel_rows2",
+        "radius4",
+        "radius2d",
+        "obs_pos3d",
+    ],
 )
 def test_bad_shapes_raise(robot_pos, robot_vel, obs_pos, obs_vel, radius) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError):
         collision_probability(robot_pos, robot_vel, obs_pos, obs_vel, radius)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG risk/probability.py collision_probability: obstacle_vel is reshape(-1, 2)'d before the "
-    "shape check, so a (2, N) (transposed) or flat (2N,) array is silently reinterpreted as (N, 2)",
-)
 @pytest.mark.parametrize("bad_vel", [np.zeros((2, 3)), np.zeros(6)], ids=["transposed", "flat"])
 def test_bad_obstacle_vel_shape_not_reinterpreted(bad_vel: np.ndarray) -> None:
     with pytest.raises(ValueError):

@@ -61,6 +61,8 @@ def resample_ranges(ranges_m: FloatArray, angle_min_rad: float, angle_increment_
     n_in = ranges_m.shape[0]
     target = 2.0 * np.pi * np.arange(n_beams) / n_beams
     idx = np.rint(((target - angle_min_rad) % (2 * np.pi)) / angle_increment_rad).astype(np.int64)
+    if abs(n_in * abs(angle_increment_rad) - 2 * np.pi) < 1.5 * abs(angle_increment_rad):
+        idx %= n_in  # a full-circle scan wraps: the index past the last beam is beam 0 again
     valid = (idx >= 0) & (idx < n_in)
     out = np.full(n_beams, np.inf)
     out[valid] = ranges_m[idx[valid]]

@@ -70,11 +70,14 @@ def cp_kernel(
 
 
 def _as_points(name: str, value: FloatArray, n: int | None = None) -> FloatArray:
+    """``value`` as a contiguous ``(N, 2)`` array (``n`` rows when given); an empty input is ``(0, 2)``.
+
+    Nothing is reshaped: a transposed or flattened array is an error, never silently reinterpreted."""
     arr = np.ascontiguousarray(value, dtype=np.float64)
-    if arr.ndim == 1 and arr.shape[0] == 2 and n is None:
-        return arr
+    if arr.size == 0 and (n is None or n == 0):
+        return arr.reshape(0, 2)
     if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
-        expected = "(2,)" if n is None else f"({n}, 2)"
+        expected = "(N, 2)" if n is None else f"({n}, 2)"
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
     return arr
 
@@ -103,12 +106,9 @@ def collision_probability(
     rv = np.ascontiguousarray(robot_vel, dtype=np.float64).reshape(-1)
     if rp.shape != (2,) or rv.shape != (2,):
         raise ValueError(f"robot_pos and robot_vel must have shape (2,), got {rp.shape} and {rv.shape}")
-    op = np.ascontiguousarray(obstacle_pos, dtype=np.float64)
-    if op.ndim == 1 and op.size == 0:
-        op = op.reshape(0, 2)
-    op = _as_points("obstacle_pos", op, op.shape[0] if op.ndim == 2 else -1)
+    op = _as_points("obstacle_pos", obstacle_pos)
     n = op.shape[0]
-    ov = _as_points("obstacle_vel", np.asarray(obstacle_vel, dtype=np.float64).reshape(-1, 2), n)
+    ov = _as_points("obstacle_vel", obstacle_vel, n)
     radius = np.asarray(obstacle_radius, dtype=np.float64)
     if radius.ndim not in (0, 1) or (radius.ndim == 1 and radius.shape[0] != n):
         raise ValueError(f"obstacle_radius must be a scalar or shape ({n},), got {radius.shape}")

@@ -56,34 +56,51 @@ def disc_segment_distance(px: float, py: float, segments: FloatArray) -> float:
 
 @numba.njit(cache=True)
 def slide_off_walls(
-    positions: FloatArray, velocities: FloatArray, radii: FloatArray, segments: FloatArray
+    previous: FloatArray, positions: FloatArray, velocities: FloatArray, radii: FloatArray,
+    segments: FloatArray,
 ) -> None:
-    """Push discs that overlap a wall segment back onto its surface and remove the velocity component
-    into the wall (in place): obstacles stop against walls and slide along them."""
+    """Keep discs on their side of every wall, in place: obstacles stop against walls and slide along.
+
+    A disc that moved from ``previous`` to ``positions`` and came within its radius of a wall (or crossed
+    it, however fast) is put back on the side it came from, touching the wall, and loses the velocity
+    component into the wall. Near a segment's end the end point acts as a round corner.
+    """
     for i in range(positions.shape[0]):
+        r = radii[i]
         for j in range(segments.shape[0]):
             ax, ay = segments[j, 0], segments[j, 1]
             ex, ey = segments[j, 2] - ax, segments[j, 3] - ay
-            ll = ex * ex + ey * ey
-            px, py = positions[i, 0], positions[i, 1]
-            t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
-            t = min(1.0, max(0.0, t))
-            dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+            length = math.sqrt(ex * ex + ey * ey)
+            if length <= 0.0:
+                continue
+            tx, ty = ex / length, ey / length
+            nx, ny = -ty, tx
+            px, py = positions[i, 0] - ax, positions[i, 1] - ay
+            side0 = (previous[i, 0] - ax) * nx + (previous[i, 1] - ay) * ny
+            side1 = px * nx + py * ny
+            along = px * tx + py * ty
+            if 0.0 <= along <= length:
+                sign = 1.0 if side0 > 0.0 or (side0 == 0.0 and side1 >= 0.0) else -1.0
+                depth = sign * side1  # distance on the original side (negative: crossed over)
+                if depth < r:
+                    positions[i, 0] += sign * nx * (r - depth)
+                    positions[i, 1] += sign * ny * (r - depth)
+                    vn = sign * (velocities[i, 0] * nx + velocities[i, 1] * ny)
+                    if vn < 0.0:
+                        velocities[i, 0] -= sign * vn * nx
+                        velocities[i, 1] -= sign * vn * ny
+                continue
+            cx, cy = (ax, ay) if along < 0.0 else (segments[j, 2], segments[j, 3])
+            dx, dy = positions[i, 0] - cx, positions[i, 1] - cy
             d = math.sqrt(dx * dx + dy * dy)
-            r = radii[i]
-            if d < r:
-                if d < 1e-12:  # centre on the wall: push along the wall's normal
-                    nx, ny = -ey, ex
-                    nn = math.sqrt(nx * nx + ny * ny)
-                    nx, ny = nx / nn, ny / nn
-                else:
-                    nx, ny = dx / d, dy / d
-                positions[i, 0] += nx * (r - d)
-                positions[i, 1] += ny * (r - d)
-                vn = velocities[i, 0] * nx + velocities[i, 1] * ny
+            if 1e-12 < d < r:
+                ux, uy = dx / d, dy / d
+                positions[i, 0] += ux * (r - d)
+                positions[i, 1] += uy * (r - d)
+                vn = velocities[i, 0] * ux + velocities[i, 1] * uy
                 if vn < 0.0:
-                    velocities[i, 0] -= vn * nx
-                    velocities[i, 1] -= vn * ny
+                    velocities[i, 0] -= vn * ux
+                    velocities[i, 1] -= vn * uy
 
 
 def arena_segments(width_m: float, height_m: float) -> FloatArray:
@@ -110,7 +127,7 @@ def advance(
     for _ in range(substeps):
         vel[:, :] = desired
         new_pos = pos + vel * h
-        slide_off_walls(new_pos, vel, radii, walls)
+        slide_off_walls(pos, new_pos, vel, radii, walls)
         if abs(w) < 1e-9:
             nx = x + v * h * math.cos(th)
             ny = y + v * h * math.sin(th)

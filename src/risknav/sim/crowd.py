@@ -40,7 +40,8 @@ class ScriptedCrowd:
             due = self.random_idx[self.next_redraw_s[self.random_idx] <= time_s + 1e-9]
             if due.size:
                 self._redraw(due, rng)
-                self.next_redraw_s[due] = time_s + self.redraw_s[due]
+                # keep the schedule on its period even when a redraw lands between steps
+                self.next_redraw_s[due] += self.redraw_s[due]
         return self.velocity
 
     def _redraw(self, idx: np.ndarray, rng: np.random.Generator) -> None:

@@ -146,7 +146,7 @@ class _Reader:
                ) -> str:
         value = data.get(key, default)
         full = f"{where}.{key}"
-        if value in PLANNED_MOTIONS and options is MOTIONS:
+        if value in PLANNED_MOTIONS and key == "motion":
             raise self.fail(full, f"'{value}' is not available yet in this version (use one of {options})")
         if value not in options:
             raise self.fail(full, f"must be one of {options}, got {value!r}")
@@ -193,6 +193,14 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
     random_goal = r.boolean(goal, "random", "goal", False)
     if random_robot != random_goal:
         raise r.fail("goal.random", "must equal robot.random (start and goal are drawn together)")
+    if random_robot:
+        for key, table, where in (("start", robot, "robot"), ("heading_rad", robot, "robot"),
+                                  ("position", goal, "goal")):
+            if key in table:
+                raise r.fail(f"{where}.{key}", "cannot be given with random = true")
+    elif "min_distance_m" in goal or "wall_margin_m" in robot:
+        raise r.fail("goal.min_distance_m" if "min_distance_m" in goal else "robot.wall_margin_m",
+                     "only applies with random = true")
     start = r.point(robot, "start", "robot", default=(0.0, 0.0) if random_robot else None)
     heading = r.number(robot, "heading_rad", "robot", default=0.0 if random_robot else None,
                        lo=-2 * math.pi, hi=2 * math.pi)
@@ -220,8 +228,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
         r.keys(o, _OBSTACLE_KEYS, where)
         motion = r.choice(o, "motion", where, "constant", MOTIONS)
         pos = r.point(o, "position", where)
-        inside(pos, f"{where}.position")
         radius = r.number(o, "radius_m", where, default=0.0505, lo=0.005, hi=2.0)
+        inside(pos, f"{where}.position", margin=radius)
+        applies = {"constant": ("velocity",), "random": ("speed_mps", "redraw_s", "distribution"),
+                   "static": ()}[motion]
+        for key in ("velocity", "speed_mps", "redraw_s", "distribution"):
+            if key in o and key not in applies:
+                raise r.fail(f"{where}.{key}", f'does not apply to motion = "{motion}"')
         velocity = r.point(o, "velocity", where, default=(0.0, 0.0))
         if math.hypot(*velocity) > 5.0:
             raise r.fail(f"{where}.velocity", "exceeds 5 m/s")
@@ -238,14 +251,14 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
 
     crowd = None
     crowd_raw = r.table(data, "crowd", _CROWD_KEYS, required=False)
-    if crowd_raw:
+    if "crowd" in data:
         count = crowd_raw.get("count")
         if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 1000:
             raise r.fail("crowd.count", f"must be an integer in [0, 1000], got {count!r}")
         crowd = RandomCrowdSpec(
             count=count,
             radius_m=r.number(crowd_raw, "radius_m", "crowd", default=0.0505, lo=0.005, hi=2.0),
-            motion=r.choice(crowd_raw, "motion", "crowd", "random", MOTIONS),
+            motion=r.choice(crowd_raw, "motion", "crowd", "random", ("random", "static")),
             speed_mps=r.number(crowd_raw, "speed_mps", "crowd", default=0.2, lo=0.0, hi=5.0),
             redraw_s=r.number(crowd_raw, "redraw_s", "crowd", default=1.4, lo=0.01, hi=1e6),
             distribution=r.choice(crowd_raw, "distribution", "crowd", "polar", DISTRIBUTIONS),

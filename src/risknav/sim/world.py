@@ -82,7 +82,8 @@ class World:
         self.obstacle_radii = np.ascontiguousarray(radii)
         self.crowd = ScriptedCrowd(base, mode, speed, redraw)
         self.obstacle_velocities = self.crowd.reset(rng).copy()
-        slide_off_walls(self.obstacle_positions, self.obstacle_velocities, self.obstacle_radii, self.walls)
+        slide_off_walls(self.obstacle_positions.copy(), self.obstacle_positions, self.obstacle_velocities,
+                        self.obstacle_radii, self.walls)
         self._circles = np.ascontiguousarray(np.column_stack([self.obstacle_positions, self.obstacle_radii]))
 
     def _draw_start_goal(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray, float]:
