@@ -19,11 +19,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from risknav.agents.policy import ObservationSpec, Policy
 from risknav.config import ConfigError, LidarConfig, ObservationConfig, RobotConfig
+from risknav.types import FloatArray
 
 SLOT_SIZE = 6
 GOAL_PARTS = 3
@@ -61,22 +63,76 @@ def _to_action(v_mps: float, w_radps: float, robot: RobotConfig) -> NDArray[np.f
     return np.array([a0, a1], dtype=np.float32)
 
 
+@numba.njit(cache=True)
+def _arc_clearance(
+    arc_x: FloatArray,
+    arc_y: FloatArray,
+    t: FloatArray,
+    time_weight: FloatArray,
+    points: FloatArray,
+    obstacles: FloatArray,
+    obstacle_radius: float,
+    comfort: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Surface clearance ``(C, T)`` of each arc sample to static points and predicted obstacles, and each
+    arc's CP-weighted penalty for coming within ``comfort`` of an obstacle.
+
+    ``points (P, 2)``: scan returns (robot frame, static). ``obstacles (M, 5)``: x, y, vx, vy, weight
+    (constant-velocity prediction).
+    """
+    n_c, n_t = arc_x.shape
+    clear = np.empty((n_c, n_t))
+    penalty = np.zeros(n_c)
+    for c in range(n_c):
+        for j in range(n_t):
+            x, y = arc_x[c, j], arc_y[c, j]
+            best = np.inf
+            for p in range(points.shape[0]):
+                d2 = (x - points[p, 0]) ** 2 + (y - points[p, 1]) ** 2
+                best = min(best, d2)
+            best = math.sqrt(best)
+            for m in range(obstacles.shape[0]):
+                ox = obstacles[m, 0] + obstacles[m, 2] * t[j]
+                oy = obstacles[m, 1] + obstacles[m, 3] * t[j]
+                d = math.sqrt((x - ox) ** 2 + (y - oy) ** 2) - obstacle_radius
+                best = min(best, d)
+                if d < comfort:
+                    penalty[c] += (comfort - d) / comfort * time_weight[j] * obstacles[m, 4]
+            clear[c, j] = best
+    return clear, penalty
+
+
 class _Baseline:
     kind = ""
+    default_k = 1
 
-    def __init__(self, k: int = 1, scan_sectors: int = 360, perception: str = "oracle") -> None:
+    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "oracle") -> None:
+        k = self.default_k if k is None else k
         if k < 1:
             raise ConfigError(f"baseline {self.kind}: k must be >= 1, got {k}")
         if scan_sectors < 1 or LidarConfig().n_beams % scan_sectors:
-            raise ConfigError(f"baseline {self.kind}: scan_sectors must divide {LidarConfig().n_beams}, "
-                              f"got {scan_sectors}")
+            raise ConfigError(
+                f"baseline {self.kind}: scan_sectors must divide {LidarConfig().n_beams}, got {scan_sectors}"
+            )
         self.observation = ObservationSpec(k=k, scan_sectors=scan_sectors, perception=perception)
         self.layout = ObservationLayout(scan_sectors, k)
         self.observation_size: int | None = self.layout.size
         self.robot = RobotConfig()
         self.lidar = LidarConfig()
         self.obs_cfg = ObservationConfig()
-        self.name = f"baseline:{self.kind}?k={k}&scan_sectors={scan_sectors}&perception={perception}"
+        options = [
+            f"{key}={value}"
+            for key, value, default in (
+                ("k", k, self.default_k),
+                ("scan_sectors", scan_sectors, 360),
+                ("perception", perception, "oracle"),
+            )
+            if value != default
+        ]
+        self.name = f"baseline:{self.kind}" + ("?" + "&".join(options) if options else "")
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        raise NotImplementedError
 
     def _check(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         obs = np.asarray(obs, dtype=np.float32)
@@ -106,13 +162,14 @@ class CPAvoid(_Baseline):
     """Dynamic-window avoidance of the observed obstacles, weighted by their collision probability."""
 
     kind = "cp-avoid"
+    default_k = 4  # four slots see the crowd around the robot; any k >= 1 works
     horizon_s = 1.5
     samples = 10
-    margin_m = 0.03  # kept beyond the robot radius on every admissible arc
+    margin_m = 0.045  # beyond the robot radius on every admissible arc: 0.15 m > the ego radius 0.14 m
     comfort_m = 0.2  # surface distance below which an arc is penalised
     obstacle_radius_m = 0.0505
 
-    def __init__(self, k: int = 4, scan_sectors: int = 360, perception: str = "oracle") -> None:
+    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "oracle") -> None:
         super().__init__(k, scan_sectors, perception)
         rc = self.robot
         v = np.linspace(0.0, rc.max_v_mps, 6)
@@ -125,18 +182,26 @@ class CPAvoid(_Baseline):
         wt = self.cand_w[:, None] * t[None, :]
         straight = np.abs(self.cand_w) < 1e-6
         safe_w = np.where(straight, 1.0, self.cand_w)[:, None]
-        self.arc_x = np.where(straight[:, None], self.cand_v[:, None] * t, self.cand_v[:, None] * np.sin(wt) / safe_w)
+        self.arc_x = np.where(
+            straight[:, None], self.cand_v[:, None] * t, self.cand_v[:, None] * np.sin(wt) / safe_w
+        )
         self.arc_y = np.where(straight[:, None], 0.0, self.cand_v[:, None] * (1 - np.cos(wt)) / safe_w)
         self.arc_theta = wt
+        # the scan is min-pooled to about 90 sectors (4 degrees): enough to place a 0.1 m obstacle, and
+        # the arc-to-point distances are the controller's main cost
         n = self.lidar.n_beams
-        per = n // scan_sectors
-        centre_beam = np.arange(scan_sectors) * per + (per - 1) / 2.0
+        pool = max(1, scan_sectors // 90)
+        self.pool = pool if scan_sectors % pool == 0 else 1
+        per = n // scan_sectors * self.pool
+        centre_beam = np.arange(scan_sectors // self.pool) * per + (per - 1) / 2.0
         self.sector_angle = 2.0 * np.pi * centre_beam / n
         # the horizon's early part matters most: nearer samples weigh more in the clearance penalty
         self.time_weight = 1.0 / (1.0 + t)
 
     def _points(self, obs: NDArray[np.float32]) -> NDArray[np.float64]:
         ranges = obs[: self.layout.scan_sectors].astype(np.float64)
+        if self.pool > 1:
+            ranges = ranges.reshape(-1, self.pool).min(axis=1)
         hit = ranges < 0.999
         r = ranges[hit] * self.lidar.range_max_m
         a = self.sector_angle[hit]
@@ -149,35 +214,33 @@ class CPAvoid(_Baseline):
         goal_m = goal_scaled * self.obs_cfg.goal_distance_scale_m
         gx, gy = goal_m * math.cos(bearing), goal_m * math.sin(bearing)
         v_now = self.layout.ego(obs)[0] * rc.max_v_mps
-        # static points (scan returns): surface distance of each arc sample, (C, T)
         pts = self._points(obs)
-        clear = np.full(self.arc_x.shape, np.inf)
-        if pts.shape[0]:
-            dx = self.arc_x[:, :, None] - pts[None, None, :, 0]
-            dy = self.arc_y[:, :, None] - pts[None, None, :, 1]
-            clear = np.sqrt((dx * dx + dy * dy).min(axis=2))
-        # moving obstacles (valid slots): constant-velocity prediction, CP-weighted penalty
         slots = self.layout.slots(obs)
-        valid = slots[:, 5] > 0.5
-        penalty = np.zeros(self.cand_v.shape[0])
-        if valid.any():
-            s = slots[valid].astype(np.float64)
-            scale = self.obs_cfg.obstacle_velocity_scale_mps
-            px, py = s[:, 0] * self.lidar.range_max_m, s[:, 1] * self.lidar.range_max_m
-            vx, vy = s[:, 2] * scale + v_now, s[:, 3] * scale  # relative -> obstacle's own velocity
-            ox = px[None, :] + vx[None, :] * self.t[:, None]  # (T, M)
-            oy = py[None, :] + vy[None, :] * self.t[:, None]
-            dx = self.arc_x[:, :, None] - ox[None, :, :]
-            dy = self.arc_y[:, :, None] - oy[None, :, :]
-            d_obs = np.sqrt(dx * dx + dy * dy) - self.obstacle_radius_m  # (C, T, M)
-            clear = np.minimum(clear, d_obs.min(axis=2))
-            short = np.clip(self.comfort_m + 0.1 - d_obs, 0.0, None) / (self.comfort_m + 0.1)
-            weight = 1.0 + 4.0 * s[:, 4]
-            penalty = (short * self.time_weight[None, :, None] * weight[None, None, :]).sum(axis=(1, 2))
+        s = slots[slots[:, 5] > 0.5].astype(np.float64)
+        scale = self.obs_cfg.obstacle_velocity_scale_mps
+        obstacles = np.empty((s.shape[0], 5))
+        obstacles[:, 0:2] = s[:, 0:2] * self.lidar.range_max_m
+        obstacles[:, 2] = s[:, 2] * scale + v_now  # relative -> the obstacle's own velocity
+        obstacles[:, 3] = s[:, 3] * scale
+        obstacles[:, 4] = 1.0 + 4.0 * s[:, 4]  # penalty weight grows with CP
+        clear, penalty = _arc_clearance(
+            self.arc_x,
+            self.arc_y,
+            self.t,
+            self.time_weight,
+            pts,
+            obstacles,
+            self.obstacle_radius_m,
+            self.comfort_m + 0.1,
+        )
         min_clear = clear.min(axis=1)
-        admissible = min_clear > rc.radius_m + self.margin_m
-        if not admissible.any():  # boxed in: take the arc that keeps the most room
-            best = int(np.argmax(min_clear - 0.01 * penalty))
+        violation = clear <= rc.radius_m + self.margin_m
+        admissible = ~violation.any(axis=1)
+        if not admissible.any():
+            # boxed in: postpone the first violation as long as possible, then keep the most room early
+            first = np.where(violation.any(axis=1), violation.argmax(axis=1), self.samples)
+            early = clear[:, :3].min(axis=1)
+            best = int(np.argmax(first + np.clip(early, 0.0, 0.5)))
             return _to_action(float(self.cand_v[best]), float(self.cand_w[best]), rc)
         end_x, end_y, end_th = self.arc_x[:, -1], self.arc_y[:, -1], self.arc_theta[:, -1]
         progress = (goal_m - np.hypot(gx - end_x, gy - end_y)) / (rc.max_v_mps * self.horizon_s)
@@ -212,5 +275,7 @@ def make_baseline(name: str) -> Policy:
         try:
             options[key] = _OPTIONS[key](value)
         except ValueError:
-            raise ConfigError(f"baseline '{kind}': option '{key}' must be an integer, got '{value}'") from None
+            raise ConfigError(
+                f"baseline '{kind}': option '{key}' must be an integer, got '{value}'"
+            ) from None
     return BASELINES[kind](**options)

@@ -36,7 +36,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
+from numpy.typing import NDArray
+from scipy.special import ndtri, stdtrit
 
 SOCIAL_P_TTC = 0.4
 STALL_V_MPS = 0.01
@@ -84,8 +85,12 @@ class EpisodeRecorder:
     ``goal_world`` is the goal position (m, world frame); the start is ``reset_info["robot_position"]``.
     """
 
-    def __init__(self, reset_info: Mapping[str, Any], goal_world: Sequence[float], dt_s: float = 0.15
-                 ) -> None:
+    def __init__(
+        self,
+        reset_info: Mapping[str, Any],
+        goal_world: Sequence[float] | NDArray[np.float64],
+        dt_s: float = 0.15,
+    ) -> None:
         self.dt_s = float(dt_s)
         self.start = np.asarray(reset_info["robot_position"], dtype=np.float64)
         self.goal = np.asarray(goal_world, dtype=np.float64)
@@ -157,7 +162,7 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> Interva
         return (0.0, 1.0)
     if not 0 <= successes <= n:
         raise ValueError(f"successes must lie in [0, {n}], got {successes}")
-    z = float(stats.norm.ppf(0.5 + confidence / 2.0))
+    z = float(ndtri(0.5 + confidence / 2.0))
     p = successes / n
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
@@ -165,8 +170,9 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> Interva
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def mean_interval(values: Sequence[float], confidence: float = 0.95, lo: float = -math.inf,
-                  hi: float = math.inf) -> tuple[float | None, Interval | None]:
+def mean_interval(
+    values: Sequence[float], confidence: float = 0.95, lo: float = -math.inf, hi: float = math.inf
+) -> tuple[float | None, Interval | None]:
     """Mean and Student-t interval, clipped to ``[lo, hi]``; ``(None, None)`` for no values and no
     interval for a single value."""
     x = np.asarray(values, dtype=np.float64)
@@ -175,7 +181,7 @@ def mean_interval(values: Sequence[float], confidence: float = 0.95, lo: float =
     mean = float(x.mean())
     if x.size < 2:
         return mean, None
-    half = float(stats.t.ppf(0.5 + confidence / 2.0, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    half = float(stdtrit(x.size - 1, 0.5 + confidence / 2.0)) * float(x.std(ddof=1)) / math.sqrt(x.size)
     return mean, (max(lo, mean - half), min(hi, mean + half))
 
 

@@ -3,11 +3,12 @@
 Episode ``i`` of a run with seed ``X`` resets the environment with seed ``X + i`` and nothing else, so
 every episode can be re-run (or rendered) alone and the result does not depend on how episodes are shared
 among worker processes. Workers are spawned (not forked: the parent may hold torch or numba threads) and
-each re-loads the policy from its spec string.
+each re-loads the policy from its spec string; as with any spawned pool, a script that calls
+``evaluate(..., workers=2)`` must guard its entry point with ``if __name__ == "__main__":``.
 
 ``steps_per_second`` counts env steps together with the policy's action computation, over the wall time
-of the episode loop (all workers together when ``workers > 1``; environment construction and worker
-start-up excluded in the single-process case, included for workers).
+of one scenario's episode loop (all workers together when ``workers > 1``; the first scenario of a
+multi-worker run also pays for starting the workers).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import math
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,8 +32,17 @@ from risknav.sim.scenario import Scenario
 from risknav.sim.scenarios import get_scenario
 
 SUMMARY_KEYS = (
-    "success_rate", "collision_rate", "timeout_rate", "arrival_time_s", "ego_score", "social_score",
-    "ego_score_in_range", "social_score_in_range", "overall_score", "path_length_m", "min_clearance_m",
+    "success_rate",
+    "collision_rate",
+    "timeout_rate",
+    "arrival_time_s",
+    "ego_score",
+    "social_score",
+    "ego_score_in_range",
+    "social_score_in_range",
+    "overall_score",
+    "path_length_m",
+    "min_clearance_m",
 )
 
 
@@ -40,14 +51,15 @@ class _Job:
     """What a worker needs to rebuild the evaluation: everything picklable, the policy as a string."""
 
     policy_spec: str
-    scenario: Scenario
+    scenarios: tuple[Scenario, ...]
     env_kwargs: tuple[tuple[str, object], ...]
     seed: int
     max_steps: int | None
 
 
-def make_env(policy: Policy, scenario: str | Scenario, perception: str | None = None,
-             render_mode: str | None = None) -> CrowdNavEnv:
+def make_env(
+    policy: Policy, scenario: str | Scenario, perception: str | None = None, render_mode: str | None = None
+) -> CrowdNavEnv:
     """The environment a policy expects (its observation settings), optionally with other perception."""
     kwargs = dict(policy.observation.env_kwargs())
     if perception is not None:
@@ -57,8 +69,7 @@ def make_env(policy: Policy, scenario: str | Scenario, perception: str | None = 
     return env
 
 
-def run_episode(env: CrowdNavEnv, policy: Policy, seed: int, max_steps: int | None = None
-                ) -> EpisodeMetrics:
+def run_episode(env: CrowdNavEnv, policy: Policy, seed: int, max_steps: int | None = None) -> EpisodeMetrics:
     """One episode from ``env.reset(seed=seed)``; a NaN action is a ``ValueError`` naming the episode."""
     obs, info = env.reset(seed=seed)
     recorder = EpisodeRecorder(info, env.world.goal, env.robot_cfg.dt_s)
@@ -80,26 +91,30 @@ _WORKER: dict[str, Any] = {}
 
 
 def _worker_init(job: _Job) -> None:
-    policy = load_policy(job.policy_spec)
-    kwargs = dict(job.env_kwargs)
-    env = CrowdNavEnv(scenario=job.scenario, **kwargs)  # type: ignore[arg-type]
-    check_observation_size(policy, int(env.observation_space.shape[0]))  # type: ignore[index]
-    _WORKER.update(policy=policy, env=env, job=job)
+    # an initializer that raises makes Pool respawn workers forever: keep the error for the first task
+    _WORKER.clear()
+    _WORKER.update(job=job, envs={}, error=None)
+    try:
+        _WORKER["policy"] = load_policy(job.policy_spec)
+    except Exception as exc:  # noqa: BLE001 - re-raised in the parent by _worker_episode
+        _WORKER["error"] = exc
 
 
-def _worker_episode(index: int) -> tuple[int, EpisodeMetrics]:
+def _worker_episode(task: tuple[int, int]) -> tuple[int, EpisodeMetrics]:
+    if _WORKER["error"] is not None:
+        raise _WORKER["error"]
+    scenario_index, index = task
     job: _Job = _WORKER["job"]
-    return index, run_episode(_WORKER["env"], _WORKER["policy"], job.seed + index, job.max_steps)
+    envs: dict[int, CrowdNavEnv] = _WORKER["envs"]
+    policy: Policy = _WORKER["policy"]
+    if scenario_index not in envs:
+        env = CrowdNavEnv(scenario=job.scenarios[scenario_index], **dict(job.env_kwargs))  # type: ignore[arg-type]
+        check_observation_size(policy, int(env.observation_space.shape[0]))  # type: ignore[index]
+        envs[scenario_index] = env
+    return index, run_episode(envs[scenario_index], policy, job.seed + index, job.max_steps)
 
 
-def _parallel(job: _Job, episodes: int, workers: int) -> Iterator[tuple[int, EpisodeMetrics]]:
-    ctx = mp.get_context("spawn")
-    chunk = max(1, min(8, episodes // (4 * workers)))
-    with ctx.Pool(workers, initializer=_worker_init, initargs=(job,)) as pool:
-        yield from pool.imap_unordered(_worker_episode, range(episodes), chunksize=chunk)
-
-
-def _check_reloadable(policy: Policy, env_kwargs: dict[str, object]) -> None:
+def _check_reloadable(policy: Policy) -> None:
     """Workers rebuild the policy from ``policy.name``: make sure that gives the same observation."""
     if policy.name.startswith("baseline:"):
         twin = load_policy(policy.name)
@@ -108,48 +123,98 @@ def _check_reloadable(policy: Policy, env_kwargs: dict[str, object]) -> None:
 
 
 # -------------------------------------------------------------------------------------------- evaluate
-def evaluate(policy: Policy | str, scenario: str | Scenario, episodes: int, seed: int, *,
-             perception: str | None = None, workers: int = 1, progress: bool = True,
-             max_steps: int | None = None) -> dict[str, Any]:
+def evaluate(
+    policy: Policy | str,
+    scenario: str | Scenario,
+    episodes: int,
+    seed: int,
+    *,
+    perception: str | None = None,
+    workers: int = 1,
+    progress: bool = True,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
     """Run ``episodes`` seeded episodes and return the SPEC 9 result object (JSON-ready).
 
     ``policy`` is a :class:`~risknav.agents.policy.Policy` or a spec string; ``scenario`` a registered
     name, a ``.toml`` path or a :class:`Scenario`; ``perception`` overrides the policy's own setting;
     ``max_steps`` caps each episode below the scenario's time limit (a capped episode is a timeout).
     """
+    return evaluate_many(
+        policy,
+        [scenario],
+        episodes,
+        seed,
+        perception=perception,
+        workers=workers,
+        progress=progress,
+        max_steps=max_steps,
+    )[0]
+
+
+def evaluate_many(
+    policy: Policy | str,
+    scenarios: Sequence[str | Scenario],
+    episodes: int,
+    seed: int,
+    *,
+    perception: str | None = None,
+    workers: int = 1,
+    progress: bool = True,
+    max_steps: int | None = None,
+) -> list[dict[str, Any]]:
+    """:func:`evaluate` on several scenarios, sharing one worker pool; every scenario is checked (and
+    its environment built) before any episode runs."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
+    if not scenarios:
+        raise ConfigError("no scenario to evaluate")
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     if max_steps is not None and max_steps < 1:
         raise ConfigError(f"max_steps must be >= 1, got {max_steps}")
     pol = load_policy(policy) if isinstance(policy, str) else policy
-    scen = get_scenario(scenario)
-    env = make_env(pol, scen, perception)
+    scens = [get_scenario(s) for s in scenarios]
+    envs = [make_env(pol, s, perception) for s in scens]
     env_kwargs = dict(pol.observation.env_kwargs())
-    env_kwargs["perception"] = env.perception_name
+    env_kwargs["perception"] = envs[0].perception_name
     workers = min(workers, episodes)
-    results: list[EpisodeMetrics | None] = [None] * episodes
-    bar = tqdm(total=episodes, desc=f"{scen.name}", unit="ep", file=sys.stderr, disable=not progress,
-               leave=False)
-    start = time.perf_counter()
-    try:
-        if workers == 1:
-            for i in range(episodes):
-                results[i] = run_episode(env, pol, seed + i, max_steps)
-                bar.update(1)
-        else:
-            _check_reloadable(pol, env_kwargs)
-            job = _Job(pol.name, scen, tuple(sorted(env_kwargs.items())), seed, max_steps)
-            for i, metrics in _parallel(job, episodes, workers):
-                results[i] = metrics
-                bar.update(1)
-    finally:
-        bar.close()
-        env.close()
-    wall_s = time.perf_counter() - start
-    done = [r for r in results if r is not None]
-    return _result(pol, scen, env_kwargs, seed, done, wall_s, max_steps)
+    results = []
+    with ExitStack() as stack:
+        for env in envs:
+            stack.callback(env.close)
+        pool = None
+        if workers > 1:
+            _check_reloadable(pol)
+            job = _Job(pol.name, tuple(scens), tuple(sorted(env_kwargs.items())), seed, max_steps)
+            pool = stack.enter_context(mp.get_context("spawn").Pool(workers, _worker_init, (job,)))
+        for si, (scen, env) in enumerate(zip(scens, envs, strict=True)):
+            done: list[EpisodeMetrics | None] = [None] * episodes
+            bar = stack.enter_context(
+                tqdm(
+                    total=episodes,
+                    desc=scen.name,
+                    unit="ep",
+                    file=sys.stderr,
+                    disable=not progress,
+                    leave=False,
+                )
+            )
+            start = time.perf_counter()
+            if pool is None:
+                for i in range(episodes):
+                    done[i] = run_episode(env, pol, seed + i, max_steps)
+                    bar.update(1)
+            else:
+                tasks = [(si, i) for i in range(episodes)]  # one episode per task balances the load
+                for i, metrics in pool.imap_unordered(_worker_episode, tasks):
+                    done[i] = metrics
+                    bar.update(1)
+            wall_s = time.perf_counter() - start
+            bar.close()
+            finished = [m for m in done if m is not None]
+            results.append(_result(pol, scen, env_kwargs, seed, finished, wall_s, max_steps))
+    return results
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -158,8 +223,15 @@ def _finite_or_none(value: Any) -> Any:
     return value
 
 
-def _result(policy: Policy, scenario: Scenario, env_kwargs: dict[str, object], seed: int,
-            episodes: list[EpisodeMetrics], wall_s: float, max_steps: int | None) -> dict[str, Any]:
+def _result(
+    policy: Policy,
+    scenario: Scenario,
+    env_kwargs: dict[str, object],
+    seed: int,
+    episodes: list[EpisodeMetrics],
+    wall_s: float,
+    max_steps: int | None,
+) -> dict[str, Any]:
     summary = aggregate(episodes)
     total_steps = sum(e.steps for e in episodes)
     out: dict[str, Any] = {

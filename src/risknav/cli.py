@@ -1,0 +1,340 @@
+"""The ``risknav`` command: one entry point, a subcommand per job.
+
+Every failure a user can cause (unknown scenario, malformed scenario file, missing policy, observation
+size mismatch, NaN action, bad arguments) ends with one line ``risknav: error: <cause>`` on stderr and exit
+code 2, never a traceback. Heavy modules load only inside the subcommand that needs them, so torch is
+imported only when a learned policy is loaded (or ``train`` runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+EVAL_SEED = 1_000_000
+EXIT_ERROR = 2
+
+
+class UsageError(Exception):
+    """A bad command line or an unavailable subcommand (reported on one line, exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _clean_json(value: Any) -> Any:
+    """JSON-safe copy: non-finite floats become ``null`` (strict JSON has no NaN or Infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _clean_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean_json(v) for v in value]
+    return value
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write ``data`` to ``path`` atomically (a temporary file beside it, then a rename)."""
+    target = Path(path)
+    text = json.dumps(_clean_json(data), indent=2, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _check_output(path: str | None) -> None:
+    """Fail before the work, not after it, when an output file cannot be written."""
+    if path is not None and not (Path(path).parent or Path(".")).is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {Path(path).parent}")
+
+
+# ------------------------------------------------------------------------------------------- commands
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from risknav.evaluation.tables import format_table
+    from risknav.sim.scenarios import get_scenario, registered_names, write_registered
+
+    if args.write:
+        paths = write_registered(args.write)
+        print(f"wrote {len(paths)} scenario files to {args.write}")
+        return 0
+    rows = []
+    for name in registered_names():
+        s = get_scenario(name)
+        rows.append(
+            [
+                name,
+                s.n_obstacles,
+                f"{s.arena_width_m:g} x {s.arena_height_m:g} m",
+                f"{s.time_limit_s:g} s",
+                s.description,
+            ]
+        )
+    print(format_table(["name", "obstacles", "arena", "time limit", "description"], rows, align="lrllll"))
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from risknav.agents.policy import load_policy
+    from risknav.evaluation.rollout import evaluate_many
+    from risknav.evaluation.tables import format_results
+
+    _check_output(args.json)
+    if args.seed < EVAL_SEED:
+        print(f"risknav: note: seeds below {EVAL_SEED} are training seeds", file=sys.stderr)
+    policy = load_policy(args.policy)
+    results = evaluate_many(
+        policy,
+        args.scenario,
+        args.episodes,
+        args.seed,
+        perception=args.perception,
+        workers=args.workers,
+        progress=not args.no_progress,
+        max_steps=args.max_steps,
+    )
+    if args.json:
+        write_json(
+            args.json, results[0] if len(results) == 1 else dict(zip(args.scenario, results, strict=True))
+        )
+    print(format_results(results))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from risknav.evaluation.video import render_episode
+
+    r = render_episode(
+        args.policy,
+        args.scenario,
+        args.seed,
+        args.out,
+        perception=args.perception,
+        fps=args.fps,
+        max_steps=args.max_steps,
+    )
+    print(f"wrote {r['path']}: {r['frames']} frames, {r['outcome']} after {r['steps']} steps")
+    return 0
+
+
+def cmd_bench_sim(args: argparse.Namespace) -> int:
+    from risknav.evaluation.benchmark import bench_sim, format_bench
+
+    _check_output(args.json)
+    result = bench_sim(
+        obstacles=args.obstacles, beams=args.beams, steps=args.steps, perception=args.perception
+    )
+    if args.json:
+        write_json(args.json, result)
+    print(format_bench(result))
+    return 0
+
+
+def cmd_bench_perception(args: argparse.Namespace) -> int:
+    import inspect
+
+    try:
+        from risknav.evaluation.perception_bench import run_perception_benchmark
+    except ImportError as exc:
+        raise UsageError(f"bench perception is not available: {exc}") from None
+    _check_output(args.json)
+    wanted = {"episodes": args.episodes, "seed": args.seed, "progress": not args.no_progress}
+    params = inspect.signature(run_perception_benchmark).parameters
+    kwargs = {k: v for k, v in wanted.items() if k in params and v is not None}
+    result = run_perception_benchmark(args.scenario, **kwargs)
+    data = result if isinstance(result, dict) else getattr(result, "__dict__", {"result": str(result)})
+    if args.json:
+        write_json(args.json, data)
+    print(json.dumps(_clean_json(data), indent=2))
+    return 0
+
+
+def _lazy(parser: argparse.ArgumentParser, module: str, add: str, run: str) -> None:
+    """Attach a subcommand another module implements; an import failure is a one-line error."""
+    import importlib
+
+    try:
+        mod = importlib.import_module(module)
+        add_arguments: Callable[[argparse.ArgumentParser], None] = getattr(mod, add)
+        runner: Callable[[argparse.Namespace], int] = getattr(mod, run)
+    except (ImportError, AttributeError) as exc:
+        raise UsageError(f"'{parser.prog}' is not available: {exc}") from None
+    add_arguments(parser)
+    parser.set_defaults(func=runner)
+
+
+# --------------------------------------------------------------------------------------------- parser
+def _policy_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--policy",
+        required=True,
+        help="a saved policy (.zip or run folder), pretrained:NAME or baseline:NAME "
+        "(baseline:go-to-goal, baseline:cp-avoid; options as baseline:cp-avoid?k=8)",
+    )
+    p.add_argument(
+        "--perception",
+        choices=("oracle", "lidar"),
+        default=None,
+        help="override the perception the policy was trained with",
+    )
+    p.add_argument(
+        "--max-steps",
+        type=_positive,
+        default=None,
+        help="cap every episode at this many steps (a capped episode is a timeout)",
+    )
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; ``command`` (the subcommand about to run) wires ``train``/``reproduce``."""
+    parser = _Parser(
+        prog="risknav",
+        description="Risk-aware mapless crowd navigation (Anas, Ong, Malik): "
+        "scenarios, training, evaluation, rendering and benchmarks.",
+    )
+    from importlib.metadata import version
+
+    parser.add_argument("--version", action="version", version=f"risknav {version('risknav')}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "scenarios",
+        help="list the registered scenarios",
+        description="List the registered scenarios, or write them as TOML files.",
+    )
+    p.add_argument("--write", metavar="DIR", help="write every registered scenario as DIR/NAME.toml")
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate a policy on scenarios (SPEC 9 JSON)",
+        description="Run seeded episodes and report success, safety and path figures with 95% intervals.",
+    )
+    _policy_args(p)
+    p.add_argument(
+        "--scenario",
+        nargs="+",
+        required=True,
+        metavar="S",
+        help="scenario names or .toml files (several: the JSON is keyed by scenario)",
+    )
+    p.add_argument("--episodes", type=_positive, default=100, help="episodes per scenario (default 100)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=EVAL_SEED,
+        help=f"episode i uses seed SEED+i (default {EVAL_SEED}: training uses seeds below "
+        f"{EVAL_SEED}, so evaluation episodes are never training episodes)",
+    )
+    p.add_argument("--workers", type=_positive, default=1, help="worker processes (results identical)")
+    p.add_argument("--json", metavar="FILE", help="write the results here (atomically)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser(
+        "render",
+        help="render one episode to a GIF or MP4",
+        description="Render the episode of one seed to a .gif or .mp4 file.",
+    )
+    _policy_args(p)
+    p.add_argument("--scenario", required=True, help="scenario name or .toml file")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode seed (default {EVAL_SEED})")
+    p.add_argument("--out", required=True, help="output file, .gif or .mp4")
+    p.add_argument("--fps", type=_positive, default=10, help="frames per second (default 10)")
+    p.set_defaults(func=cmd_render)
+
+    bench = sub.add_parser(
+        "bench", help="throughput and accuracy benchmarks", description="Benchmarks that write JSON."
+    )
+    bsub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")
+    p = bsub.add_parser(
+        "sim",
+        help="env steps/s and ray casting on one core",
+        description="Env steps per second (full step) and ray casts per second on one "
+        "core, for crowd sizes, beam counts and perceptions.",
+    )
+    p.add_argument("--json", metavar="FILE", help="write the figures here")
+    p.add_argument("--steps", type=_positive, default=2000, help="timed steps per configuration")
+    p.add_argument("--obstacles", type=_positive, nargs="+", default=[4, 8, 12, 20, 40])
+    p.add_argument("--beams", type=_positive, nargs="+", default=[90, 360])
+    p.add_argument("--perception", nargs="+", choices=("oracle", "lidar"), default=["oracle", "lidar"])
+    p.set_defaults(func=cmd_bench_sim)
+    p = bsub.add_parser(
+        "perception",
+        help="scan perception accuracy against ground truth",
+        description="Accuracy of the scan perception (SPEC 4) on a scenario.",
+    )
+    p.add_argument("--scenario", required=True, help="scenario name or .toml file")
+    p.add_argument("--episodes", type=_positive, default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--json", metavar="FILE", help="write the figures here")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_perception)
+
+    train = sub.add_parser("train", help="train a TD3 policy", description="Train a TD3 policy.")
+    reproduce = sub.add_parser(
+        "reproduce",
+        help="the paper's tables end to end",
+        description="Reproduce the paper's tables end to end.",
+    )
+    if command == "train":
+        _lazy(train, "risknav.agents.train_cli", "add_train_arguments", "run_train")
+    elif command == "reproduce":
+        _lazy(reproduce, "risknav.evaluation.reproduce", "add_arguments", "run")
+    return parser
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def _fail(message: object) -> int:
+    text = " ".join(str(message).split()) or "unknown error"
+    print(f"risknav: error: {text}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    command = _command(args_list)
+    from risknav.config import ConfigError
+
+    try:
+        args = build_parser(command).parse_args(args_list)
+        return int(args.func(args))
+    except SystemExit as exc:  # --help and --version
+        return exc.code if isinstance(exc.code, int) else 0
+    except UsageError as exc:
+        return _fail(exc)
+    except (ConfigError, ValueError, FileNotFoundError, OSError) as exc:
+        return _fail(exc)
+    except KeyboardInterrupt:
+        print("risknav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

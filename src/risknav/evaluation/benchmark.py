@@ -1,0 +1,208 @@
+"""Simulator throughput on one core (SPEC 11): the full env step and ray casting alone.
+
+The crowd size is varied with scenarios derived from ``crossing-20`` (its first N obstacles; beyond 20,
+extra obstacles at fixed pseudo-random places moving at 0.04 m/s), the beam count through
+``LidarConfig(n_beams=...)``. The robot drives at the goal (go-to-goal on the observation), so it
+crosses the crowd and collides now and then; an episode that ends is reset with the next seed, and only
+``step()`` calls are timed.
+
+One core: the process is pinned to one CPU for the measurement (Linux ``sched_setaffinity``, so every
+thread of numpy's BLAS shares that core) and numba's thread count is set to 1.
+
+``CrowdNavEnv`` takes no beam count: for beams other than 360 the benchmark rebuilds the env's world,
+observation builder and perception around ``LidarConfig(n_beams=...)`` (:func:`env_with_beams`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import replace
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.config import LidarConfig, ObservationConfig, RobotConfig
+from risknav.env.crowd_nav_env import PERCEPTIONS, CrowdNavEnv
+from risknav.env.observation import ObservationBuilder
+from risknav.sim.lidar import beam_angles, cast_rays
+from risknav.sim.scenario import ObstacleSpec, Scenario
+from risknav.sim.scenarios import get_scenario
+from risknav.sim.world import World
+
+BASE_SCENARIO = "crossing-20"
+CROWD_SPEED_MPS = 0.04
+
+
+def crowd_scenario(n_obstacles: int, base: str = BASE_SCENARIO) -> Scenario:
+    """``base`` with ``n_obstacles`` obstacles: its first ones, then extra seeded ones clear of start/goal."""
+    s = get_scenario(base)
+    specs = list(s.obstacles[:n_obstacles])
+    rng = np.random.default_rng(20230407)
+    half_w, half_h = s.arena_width_m / 2 - 0.3, s.arena_height_m / 2 - 0.3
+    start, goal = np.array(s.robot_start), np.array(s.goal)
+    while len(specs) < n_obstacles:
+        p = rng.uniform((-half_w, -half_h), (half_w, half_h))
+        if np.hypot(*(p - start)) < 0.5 or np.hypot(*(p - goal)) < 0.4:
+            continue
+        sx, sy = rng.integers(-1, 2, size=2)
+        specs.append(
+            ObstacleSpec(
+                position=(float(p[0]), float(p[1])),
+                velocity=(CROWD_SPEED_MPS * float(sx), CROWD_SPEED_MPS * float(sy)),
+            )
+        )
+    return replace(s, name=f"{base}-n{n_obstacles}", obstacles=tuple(specs))
+
+
+def env_with_beams(scenario: Scenario, n_beams: int, perception: str) -> CrowdNavEnv:
+    """A ``CrowdNavEnv`` whose laser has ``n_beams`` beams (scan observation at full resolution)."""
+    env = CrowdNavEnv(scenario=scenario, perception=perception)
+    if n_beams == env.lidar_cfg.n_beams:
+        return env
+    env.lidar_cfg = replace(env.lidar_cfg, n_beams=n_beams)
+    env.obs_cfg = ObservationConfig(k=env.obs_cfg.k, cp=env.obs_cfg.cp, scan_sectors=n_beams)
+    env.world = World(env.scenario, env.robot_cfg, env.lidar_cfg)
+    env.builder = ObservationBuilder(env.obs_cfg, env.lidar_cfg, env.robot_cfg)
+    env.perception = PERCEPTIONS[perception](env.world, env.lidar_cfg.range_max_m, env.robot_cfg.dt_s)
+    return env
+
+
+def _go_to_goal(obs: NDArray[np.float32], n_scan: int) -> NDArray[np.float32]:
+    bearing = math.atan2(float(obs[n_scan + 1]), float(obs[n_scan + 2]))
+    v_frac = max(0.0, 1.0 - abs(bearing) / (math.pi / 3))
+    return np.array([2.0 * v_frac - 1.0, max(-1.0, min(1.0, 1.25 * bearing))], dtype=np.float32)
+
+
+def time_env_steps(env: CrowdNavEnv, steps: int, warmup: int = 50, seed: int = 0) -> float:
+    """Env steps per second over ``steps`` timed ``step()`` calls (after ``warmup`` untimed ones)."""
+    episode = seed
+    obs, _ = env.reset(seed=episode)
+    n_scan = env.builder.n_scan
+    elapsed = 0.0
+    for i in range(warmup + steps):
+        action = _go_to_goal(obs, n_scan)
+        t0 = time.perf_counter()
+        obs, _, terminated, truncated, _ = env.step(action)
+        if i >= warmup:
+            elapsed += time.perf_counter() - t0
+        if terminated or truncated:
+            episode += 1
+            obs, _ = env.reset(seed=episode)
+    return steps / elapsed if elapsed > 0 else math.inf
+
+
+def time_raycast(scenario: Scenario, n_beams: int, steps: int, seed: int = 0) -> float:
+    """``cast_rays`` calls per second from the poses of a robot driving at the goal through the crowd."""
+    world = World(scenario, RobotConfig(), LidarConfig(n_beams=n_beams))
+    rng = np.random.default_rng(seed)
+    world.spawn(rng)
+    angles = beam_angles(n_beams)
+    range_m = world.lidar_cfg.range_max_m
+    cast_rays(0.0, 0.0, 0.0, angles, world.walls, np.zeros((0, 3)), range_m)  # compile / load the cache
+    elapsed = 0.0
+    for _ in range(steps):
+        p = world.robot_pose
+        circles = np.ascontiguousarray(np.column_stack([world.obstacle_positions, world.obstacle_radii]))
+        t0 = time.perf_counter()
+        cast_rays(p.x, p.y, p.theta, angles, world.walls, circles, range_m)
+        elapsed += time.perf_counter() - t0
+        bearing = math.atan2(world.goal[1] - p.y, world.goal[0] - p.x) - p.theta
+        bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+        v = world.robot_cfg.max_v_mps * max(0.0, 1.0 - abs(bearing) / (math.pi / 3))
+        collided = world.step(v, max(-2.0, min(2.0, 2.5 * bearing)))
+        if collided or np.hypot(*(world.goal - world.robot_pose.position)) < 0.2:
+            world.spawn(rng)
+    return steps / elapsed if elapsed > 0 else math.inf
+
+
+@contextmanager
+def one_core() -> Iterator[int | None]:
+    """Pin this process to one CPU (where the OS allows) and numba to one thread; undone on exit."""
+    previous = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    cpu: int | None = None
+    threads = numba.get_num_threads()
+    try:
+        if previous:
+            cpu = max(previous)
+            os.sched_setaffinity(0, {cpu})
+        numba.set_num_threads(1)
+        yield cpu
+    finally:
+        numba.set_num_threads(threads)
+        if previous:
+            os.sched_setaffinity(0, previous)
+
+
+def bench_sim(
+    obstacles: Sequence[int] = (4, 8, 12, 20, 40),
+    beams: Sequence[int] = (90, 360),
+    steps: int = 2000,
+    perception: Sequence[str] = ("oracle", "lidar"),
+) -> dict[str, Any]:
+    """Steps per second of the full env step and of ray casting alone, for every configuration.
+
+    A configuration that cannot run (e.g. the lidar perception is not importable) is reported with
+    ``status: "skipped"`` and the reason, not raised.
+    """
+    raycast: list[dict[str, Any]] = []
+    full: list[dict[str, Any]] = []
+    with one_core() as cpu:
+        for n in obstacles:
+            scenario = crowd_scenario(n)
+            for b in beams:
+                rate = time_raycast(scenario, b, steps)
+                raycast.append(
+                    {"obstacles": n, "beams": b, "calls_per_second": rate, "us_per_call": 1e6 / rate}
+                )
+                for p in perception:
+                    row: dict[str, Any] = {"obstacles": n, "beams": b, "perception": p}
+                    try:
+                        env = env_with_beams(scenario, b, p)
+                        rate = time_env_steps(env, steps)
+                    except ImportError as exc:
+                        full.append({**row, "status": "skipped", "reason": f"{type(exc).__name__}: {exc}"})
+                        continue
+                    full.append({**row, "status": "ok", "steps_per_second": rate, "us_per_step": 1e6 / rate})
+    return {
+        "benchmark": "sim",
+        "base_scenario": BASE_SCENARIO,
+        "timed_steps": steps,
+        "pinned_cpu": cpu,
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+        },
+        "raycast": raycast,
+        "step": full,
+    }
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    """The benchmark as a terminal table: one row per (obstacles, beams), perception as columns."""
+    from risknav.evaluation.tables import format_table
+
+    perceptions = sorted({r["perception"] for r in result["step"]})
+    headers = ["obstacles", "beams", "raycast calls/s", *(f"step/s {p}" for p in perceptions)]
+    rows = []
+    for rc in result["raycast"]:
+        cells: list[object] = [rc["obstacles"], rc["beams"], f"{rc['calls_per_second']:.0f}"]
+        for p in perceptions:
+            match = [
+                r
+                for r in result["step"]
+                if r["obstacles"] == rc["obstacles"] and r["beams"] == rc["beams"] and r["perception"] == p
+            ]
+            ok = match and match[0]["status"] == "ok"
+            cells.append(f"{match[0]['steps_per_second']:.0f}" if ok else "skipped")
+        rows.append(cells)
+    return format_table(headers, rows, align="r" * len(headers))

@@ -1,0 +1,57 @@
+"""The simulator benchmark at tiny sizes: structure, derived scenarios, beam counts, one-core pinning."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from risknav.evaluation.benchmark import bench_sim, crowd_scenario, env_with_beams, format_bench, one_core
+
+
+def test_crowd_scenarios_derive_from_crossing_20() -> None:
+    four, forty = crowd_scenario(4), crowd_scenario(40)
+    assert len(four.obstacles) == 4 and len(forty.obstacles) == 40
+    base = crowd_scenario(20)
+    assert forty.obstacles[:20] == base.obstacles  # the paper's obstacles first, extras after
+    assert crowd_scenario(40) == forty  # extras are placed deterministically
+    assert all(max(abs(v) for v in o.velocity) <= 0.04 for o in forty.obstacles)
+
+
+def test_env_with_fewer_beams_observes_them() -> None:
+    env = env_with_beams(crowd_scenario(8), 90, "oracle")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (90 + 5 + 6,)
+    assert env.world.scan().n_beams == 90
+
+
+def test_bench_sim_tiny() -> None:
+    r = bench_sim(obstacles=(4, 25), beams=(90,), steps=30, perception=("oracle",))
+    assert [(x["obstacles"], x["beams"]) for x in r["raycast"]] == [(4, 90), (25, 90)]
+    assert all(x["calls_per_second"] > 0 for x in r["raycast"])
+    assert [x["status"] for x in r["step"]] == ["ok", "ok"]
+    assert all(x["steps_per_second"] > 0 and x["perception"] == "oracle" for x in r["step"])
+    table = format_bench(r)
+    assert "step/s oracle" in table and "25" in table
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="no CPU affinity on this OS")
+def test_one_core_pins_and_restores() -> None:
+    before = os.sched_getaffinity(0)
+    with one_core() as cpu:
+        assert os.sched_getaffinity(0) == {cpu}
+    assert os.sched_getaffinity(0) == before
+
+
+def test_unimportable_perception_is_skipped_not_crashed(monkeypatch: pytest.MonkeyPatch) -> None:
+    from risknav.env import crowd_nav_env
+
+    def broken(*args: object) -> object:
+        raise ImportError("risknav.perception is being rewritten")
+
+    monkeypatch.setitem(crowd_nav_env.PERCEPTIONS, "lidar", broken)
+    r = bench_sim(obstacles=(4,), beams=(360,), steps=10, perception=("oracle", "lidar"))
+    status = {x["perception"]: x["status"] for x in r["step"]}
+    assert status == {"oracle": "ok", "lidar": "skipped"}
+    assert "being rewritten" in r["step"][1]["reason"]
+    assert "skipped" in format_bench(r)
