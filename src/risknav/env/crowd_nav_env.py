@@ -12,7 +12,8 @@ also in tests); truncated at the scenario's time limit.
 timeout), and the ground-truth facts the metrics use: ``min_clearance_m`` (nearest obstacle surface to
 the robot centre), ``ego_violation`` (a surface within the ego radius 0.787 x width), ``max_p_ttc``
 (largest true P_ttc), ``obstacle_in_range`` (a surface within l_max), ``robot_position``, ``v_mps``,
-``w_radps``, ``distance_to_goal_m``, ``time_s``, ``n_tracks``.
+``w_radps``, ``distance_to_goal_m``, ``time_s``, ``n_tracks``; the reset ``info`` also holds
+``goal_position``.
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         cp: str = "full",
         perception: str = DEFAULT_PERCEPTION,
         scan_sectors: int = 360,
+        n_beams: int = 360,
         reward: str | RewardConfig = "paper",
         render_mode: str | None = None,
         lidar_noise_std_m: float = 0.0,
@@ -101,7 +103,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             reward_cfg = reward
         self.robot_cfg = robot or RobotConfig()
-        self.lidar_cfg = LidarConfig(noise_std_m=lidar_noise_std_m, dropout=lidar_dropout)
+        self.lidar_cfg = LidarConfig(n_beams=n_beams, noise_std_m=lidar_noise_std_m, dropout=lidar_dropout)
         self.obs_cfg = ObservationConfig(k=k, cp=cp, scan_sectors=scan_sectors)
         self.perception_name = perception
         self.render_mode = render_mode
@@ -136,6 +138,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         obs = self._observe()
         info = self._ground_truth_info()
         info["outcome"] = self.outcome.value
+        info["goal_position"] = (float(self.world.goal[0]), float(self.world.goal[1]))
         return obs, info
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool,

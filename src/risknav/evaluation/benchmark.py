@@ -2,15 +2,14 @@
 
 The crowd size is varied with scenarios derived from ``crossing-20`` (its first N obstacles; beyond 20,
 extra obstacles at fixed pseudo-random places moving at 0.04 m/s), the beam count through
-``LidarConfig(n_beams=...)``. The robot drives at the goal (go-to-goal on the observation), so it
+the env's ``n_beams``. The robot drives at the goal (go-to-goal on the observation), so it
 crosses the crowd and collides now and then; an episode that ends is reset with the next seed, and only
 ``step()`` calls are timed.
 
 One core: the process is pinned to one CPU for the measurement (Linux ``sched_setaffinity``, so every
 thread of numpy's BLAS shares that core) and numba's thread count is set to 1.
 
-``CrowdNavEnv`` takes no beam count: for beams other than 360 the benchmark rebuilds the env's world,
-observation builder and perception around ``LidarConfig(n_beams=...)`` (:func:`env_with_beams`).
+The beam count is the env's ``n_beams`` argument, with the scan observation at full resolution.
 """
 
 from __future__ import annotations
@@ -28,9 +27,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from risknav.config import LidarConfig, ObservationConfig, RobotConfig
-from risknav.env.crowd_nav_env import PERCEPTIONS, CrowdNavEnv
-from risknav.env.observation import ObservationBuilder
+from risknav.config import LidarConfig, RobotConfig
+from risknav.env.crowd_nav_env import CrowdNavEnv
 from risknav.sim.lidar import beam_angles, cast_rays
 from risknav.sim.scenario import ObstacleSpec, Scenario
 from risknav.sim.scenarios import get_scenario
@@ -63,15 +61,7 @@ def crowd_scenario(n_obstacles: int, base: str = BASE_SCENARIO) -> Scenario:
 
 def env_with_beams(scenario: Scenario, n_beams: int, perception: str) -> CrowdNavEnv:
     """A ``CrowdNavEnv`` whose laser has ``n_beams`` beams (scan observation at full resolution)."""
-    env = CrowdNavEnv(scenario=scenario, perception=perception)
-    if n_beams == env.lidar_cfg.n_beams:
-        return env
-    env.lidar_cfg = replace(env.lidar_cfg, n_beams=n_beams)
-    env.obs_cfg = ObservationConfig(k=env.obs_cfg.k, cp=env.obs_cfg.cp, scan_sectors=n_beams)
-    env.world = World(env.scenario, env.robot_cfg, env.lidar_cfg)
-    env.builder = ObservationBuilder(env.obs_cfg, env.lidar_cfg, env.robot_cfg)
-    env.perception = PERCEPTIONS[perception](env.world, env.lidar_cfg.range_max_m, env.robot_cfg.dt_s)
-    return env
+    return CrowdNavEnv(scenario=scenario, perception=perception, n_beams=n_beams, scan_sectors=n_beams)
 
 
 def _go_to_goal(obs: NDArray[np.float32], n_scan: int) -> NDArray[np.float32]:
