@@ -108,11 +108,6 @@ def test_spaces() -> None:
     assert env.action_to_command(np.array([5.0, -5.0])) == pytest.approx((0.22, -2.0))  # clipped
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG env/crowd_nav_env.py:63 DEFAULT_PERCEPTION = 'oracle': SPEC 4 says the policy never sees "
-    "ground truth unless perception='oracle' is asked for, so the default must be 'lidar'",
-)
 def test_default_perception_is_the_scan_pipeline() -> None:
     assert CrowdNavEnv("crossing-20").perception_name == "lidar"
 

@@ -61,7 +61,7 @@ PERCEPTIONS: dict[str, Callable[[World, float, float], Perception]] = {
     "lidar": _lidar_perception,
     "oracle": _oracle_perception,
 }
-DEFAULT_PERCEPTION = "oracle"
+DEFAULT_PERCEPTION = "lidar"
 
 
 class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):

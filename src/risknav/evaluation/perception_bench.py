@@ -23,12 +23,14 @@ seeded generator), so that line of sight is judged on the clean scan.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from risknav.env import CrowdNavEnv
 from risknav.perception import LidarPerception, PerceptionConfig
 from risknav.types import FloatArray, Scan, TrackSet
 
@@ -77,7 +79,7 @@ class PerceptionScore:
     sq_vel: float = 0.0
     id_switches: int = 0
     false_wall: int = 0
-    _last_id: dict[int, int] = field(default_factory=dict)
+    _last_id: dict[int, int] = field(default_factory=dict, init=False, repr=False)
 
     def reset_episode(self) -> None:
         """Forget identities at an episode boundary (a fresh tracker reuses ids)."""
@@ -127,7 +129,9 @@ class PerceptionScore:
             near_wall = _distance_to_segments(stray, walls) <= self.wall_m
             if arena_half is not None:
                 hx, hy = arena_half
-                near_wall |= (np.abs(stray[:, 0]) >= hx - self.wall_m) | (np.abs(stray[:, 1]) >= hy - self.wall_m)
+                near_wall |= (np.abs(stray[:, 0]) >= hx - self.wall_m) | (
+                    np.abs(stray[:, 1]) >= hy - self.wall_m
+                )
             self.false_wall += int(near_wall.sum())
 
     def summary(self) -> dict[str, object]:
@@ -146,7 +150,9 @@ class PerceptionScore:
         }
 
 
-def go_to_goal_action(scan: Scan, robot_theta: float, robot_xy: FloatArray, goal: FloatArray) -> FloatArray:
+def go_to_goal_action(
+    scan: Scan, robot_theta: float, robot_xy: FloatArray, goal: FloatArray
+) -> NDArray[np.float32]:
     """A reactive go-to-goal driver on the scan: head for a free corridor near the goal's bearing.
 
     For 72 candidate headings (robot frame), the free length of a corridor as wide as the robot (plus a
@@ -163,7 +169,9 @@ def go_to_goal_action(scan: Scan, robot_theta: float, robot_xy: FloatArray, goal
     forward = r[None, :] * np.cos(rel)
     lateral = np.abs(r[None, :] * np.sin(rel))
     blocked = (forward > 0) & (lateral < 0.16)
-    free = np.where(blocked, forward, scan.range_max_m).min(axis=1) if r.size else np.full(72, scan.range_max_m)
+    free = (
+        np.where(blocked, forward, scan.range_max_m).min(axis=1) if r.size else np.full(72, scan.range_max_m)
+    )
     bearing = math.atan2(float(goal[1] - robot_xy[1]), float(goal[0] - robot_xy[0])) - robot_theta
     off = np.abs((headings - bearing + np.pi) % (2 * np.pi) - np.pi)
     best = int(np.argmax(free - 0.2 * off))
@@ -208,10 +216,6 @@ def run_perception_benchmark(
     a JSON-able dict: ``scenario``, ``episodes``, ``seed``, ``noise_std_m``, ``dropout``, ``steps`` and the
     figures of :class:`PerceptionScore`, plus ``update_us`` (mean wall-clock cost of one ``update``).
     """
-    import time
-
-    from risknav.env import CrowdNavEnv
-
     if episodes < 1 or max_steps < 1:
         raise ValueError("episodes and max_steps must be >= 1")
     if not (0.0 <= noise_std_m <= 0.1 and 0.0 <= dropout < 1.0):
@@ -226,13 +230,11 @@ def run_perception_benchmark(
     elapsed = 0.0
     updates = 0
     for ep in range(episodes):
+        env.reset(seed=seed + ep)
         cfg = config
-        if cfg is None:
-            env.reset(seed=seed + ep)
+        if cfg is None:  # the nominal radius follows the scenario, as in the env's own lidar perception
             radius = float(np.median(world.obstacle_radii)) if world.obstacle_radii.size else 0.0505
             cfg = PerceptionConfig(obstacle_radius_m=radius)
-        else:
-            env.reset(seed=seed + ep)
         perception = LidarPerception(cfg, dt_s=env.robot_cfg.dt_s)
         score.reset_episode()
         for _ in range(max_steps):
@@ -246,7 +248,9 @@ def run_perception_benchmark(
             updates += 1
             pose = world.robot_pose
             robot_xy = np.array([pose.x, pose.y])
-            on = beams_on_obstacles(clean, robot_xy, pose.theta, world.obstacle_positions, world.obstacle_radii, 1e-3)
+            on = beams_on_obstacles(
+                clean, robot_xy, pose.theta, world.obstacle_positions, world.obstacle_radii, 1e-3
+            )
             score.add(
                 tracks,
                 world.obstacle_positions,

@@ -31,9 +31,13 @@ class PerceptionConfig:
     min_points: int = 3
     """Fewest points a segment needs to become a detection."""
 
-    split_tolerance_m: float = 0.035
-    """Iterative end-point fit: a segment longer than an obstacle is split where a point lies further than
-    this from the chord; splits at concave corners (as seen from the sensor) separate touching objects."""
+    concave_window_m: float = 0.07
+    """A segment longer than an obstacle is cut at its concave corners (bending away from the sensor:
+    where an obstacle meets the wall behind it, between touching obstacles, room corners). A point's
+    concavity is measured against the chord between the points this far before and after it."""
+
+    concave_depth_m: float = 0.03
+    """Least depth behind that chord for a cut (about 3 sigma of the range noise above zero)."""
 
     max_chord_margin_m: float = 0.03
     """An obstacle shows at most a chord of ``2 * obstacle_radius_m + max_chord_margin_m``."""
@@ -65,8 +69,12 @@ class PerceptionConfig:
     """Consecutive missed steps after which a confirmed track is deleted (a tentative one dies at its
     first miss)."""
 
-    measurement_std_m: float = 0.01
-    """Kalman measurement noise of a detected centre (1 sigma, per axis)."""
+    measurement_std_m: float = 0.003
+    """Floor of the Kalman measurement noise of a detected centre (1 sigma, per axis)."""
+
+    fit_noise_gain: float = 5.0
+    """The measurement noise of a detection is ``sqrt(measurement_std_m**2 + (fit_noise_gain * fit_rms)**2
+    / n_points)``: noisy scans (large circle-fit residual) are smoothed more, clean ones followed closely."""
 
     acceleration_std_mps2: float = 0.35
     """Kalman process noise: white acceleration (1 sigma, per axis) of the constant-velocity model."""
@@ -84,7 +92,8 @@ class PerceptionConfig:
         positive = (
             "obstacle_radius_m",
             "breakpoint_lambda_rad",
-            "split_tolerance_m",
+            "concave_window_m",
+            "concave_depth_m",
             "wall_max_rms_m",
             "circle_max_rms_m",
             "curvature_ratio",
@@ -99,20 +108,34 @@ class PerceptionConfig:
             "wall_clearance_fraction",
             "wall_end_margin_m",
             "acceleration_std_mps2",
+            "fit_noise_gain",
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool):
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ValueError(f"PerceptionConfig.{f.name} must be true or false, got {value!r}")
                 continue
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"PerceptionConfig.{f.name} must be finite, got {value!r}")
+            if isinstance(f.default, float) and (
+                isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+            ):
+                raise ValueError(f"PerceptionConfig.{f.name} must be a finite number, got {value!r}")
+            if isinstance(f.default, int) and (isinstance(value, bool) or not isinstance(value, int)):
+                raise ValueError(f"PerceptionConfig.{f.name} must be an integer, got {value!r}")
             if f.name in positive and not value > 0:
                 raise ValueError(f"PerceptionConfig.{f.name} must be > 0, got {value!r}")
             if f.name in non_negative and not value >= 0:
                 raise ValueError(f"PerceptionConfig.{f.name} must be >= 0, got {value!r}")
         if self.breakpoint_lambda_rad >= math.pi / 2:
-            raise ValueError(f"PerceptionConfig.breakpoint_lambda_rad must be < pi/2, got {self.breakpoint_lambda_rad}")
-        ints = {"max_gap_beams": (0, 32), "min_points": (2, 1000), "confirm_hits": (1, 100), "max_misses": (1, 1000)}
+            raise ValueError(
+                f"PerceptionConfig.breakpoint_lambda_rad must be < pi/2, got {self.breakpoint_lambda_rad}"
+            )
+        ints = {
+            "max_gap_beams": (0, 32),
+            "min_points": (2, 1000),
+            "confirm_hits": (1, 100),
+            "max_misses": (1, 1000),
+        }
         for name, (lo, hi) in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:

@@ -4,19 +4,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from numba import njit
-
 from risknav.perception.config import PerceptionConfig
-from risknav.perception.segmentation import (
-    Detections,
-    RawDetections,
-    detections_from_raw,
-    kernel_params,
-    segment_raw,
-)
+from risknav.perception.segmentation import Detections, SegmentBuffers, kernel_params, segment_into
 from risknav.perception.tracking import MultiObstacleTracker
-from risknav.types import EgoState, FloatArray, Scan, TrackSet
+from risknav.types import EgoState, Scan, TrackSet
 
 
 class LidarPerception:
@@ -31,7 +22,8 @@ class LidarPerception:
         self.config = config if config is not None else PerceptionConfig()
         self.tracker = MultiObstacleTracker(self.config, dt_s)
         self._params = kernel_params(self.config)
-        self._raw: RawDetections | None = None
+        self._buffers = SegmentBuffers()
+        self._counts: tuple[int, int] | None = None
         self._n_beams = 0
 
     @property
@@ -42,14 +34,14 @@ class LidarPerception:
     @property
     def last_detections(self) -> Detections:
         """The detections (robot frame) of the last scan, with per-beam labels and wall lines."""
-        if self._raw is None:
+        if self._counts is None:
             return Detections.empty(self._n_beams)
-        return detections_from_raw(*self._raw)
+        return self._buffers.detections(*self._counts)
 
     def reset(self) -> None:
         """Drop all tracks (a new episode)."""
         self.tracker.reset()
-        self._raw = None
+        self._counts = None
         self._n_beams = 0
 
     def update(self, scan: Scan, ego: EgoState) -> TrackSet:
@@ -58,7 +50,7 @@ class LidarPerception:
         A malformed scan counts as a scan without detections. A pose that is not finite skips the
         measurement (the tracks are only predicted), so bad odometry neither crashes nor corrupts tracks.
         """
-        self._raw = raw = segment_raw(scan, self._params)
+        self._counts = counts = segment_into(scan, self._params, self._buffers)
         shape = getattr(scan.ranges_m, "shape", (0,))
         self._n_beams = int(shape[0]) if len(shape) == 1 else 0
         try:
@@ -69,18 +61,5 @@ class LidarPerception:
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
             self.tracker.predict()
             return self.tracker.track_set()
-        centres = raw[0] if raw is not None else np.zeros((0, 6))
-        self.tracker.step(_to_world(centres, x, y, theta))
-        return self.tracker.track_set()
-
-
-@njit(cache=True)
-def _to_world(det: FloatArray, x: float, y: float, theta: float) -> FloatArray:
-    """Columns 0-1 of ``det`` (robot-frame centres) in the world frame, ``(K, 2)``."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    out = np.empty((det.shape[0], 2))
-    for k in range(det.shape[0]):
-        out[k, 0] = x + c * det[k, 0] - s * det[k, 1]
-        out[k, 1] = y + s * det[k, 0] + c * det[k, 1]
-    return out
+        k = counts[0] if counts is not None else 0
+        return self.tracker.step_robot_frame(self._buffers.det, k, x, y, theta, self.config.fit_noise_gain)

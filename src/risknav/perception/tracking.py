@@ -3,8 +3,9 @@
 Everything here is in the **world frame** (m, m/s). Tracks live in flat preallocated arrays, one row per
 track. The constant-velocity model is the same along x and y and the measurement noise is isotropic, so
 a track's 4x4 covariance is two identical 2x2 blocks: one ``(p_pp, p_pv, p_vv)`` triple per track serves
-both axes. Predict, update, birth and death are small numba kernels around one call to
-:func:`scipy.optimize.linear_sum_assignment`, so a step costs a few microseconds.
+both axes. Predict, update, birth and death are small numba kernels around
+:func:`scipy.optimize.linear_sum_assignment` (called only when detections compete for tracks), and they
+write into preallocated arrays, so a step costs a few microseconds.
 
 Life cycle: a detection that no track claims starts a *tentative* track (velocity zero, wide velocity
 uncertainty); ``confirm_hits`` hits confirm it; a tentative track dies at its first miss, a confirmed one
@@ -23,6 +24,8 @@ from scipy.optimize import linear_sum_assignment
 from risknav.perception.config import PerceptionConfig
 from risknav.types import FloatArray, TrackSet
 
+_NO_PAIRS = np.zeros(0, dtype=np.intp)
+_EMPTY = TrackSet.empty()
 _FAR = 1e9  # cost of a gated-out pair: never kept, only there to keep the assignment problem feasible
 
 # columns of the float state
@@ -40,7 +43,11 @@ class MultiObstacleTracker:
     """
 
     def __init__(self, config: PerceptionConfig | None = None, dt_s: float = 0.15) -> None:
-        if isinstance(dt_s, bool) or not isinstance(dt_s, int | float) or not (math.isfinite(dt_s) and dt_s > 0):
+        if (
+            isinstance(dt_s, bool)
+            or not isinstance(dt_s, int | float)
+            or not (math.isfinite(dt_s) and dt_s > 0)
+        ):
             raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
         self.config = config if config is not None else PerceptionConfig()
         self.dt_s = float(dt_s)
@@ -54,14 +61,21 @@ class MultiObstacleTracker:
                 q * dt**4 / 4.0,
                 q * dt**3 / 2.0,
                 q * dt**2,
-                cfg.measurement_std_m**2,
+                0.0,  # unused (measurement noise comes with each detection)
                 cfg.initial_velocity_std_mps**2,
                 cfg.max_speed_mps,
                 cfg.gate_distance_m,
             ]
         )
+        self._ints = np.array([cfg.confirm_hits, cfg.max_misses, int(cfg.report_coasting)], dtype=np.int64)
         self._state = np.zeros((32, 7))
         self._meta = np.zeros((32, 3), dtype=np.int64)
+        # reused work and output arrays (a compiled function writes into them rather than returning new ones)
+        self._z = np.zeros((32, 2))
+        self._var = np.zeros(32)
+        self._cost = np.zeros((32, 32))
+        self._out_ids = np.zeros(32, dtype=np.int64)
+        self._out_state = np.zeros((32, 4))
         self._n = 0
         self._next_id = 0
 
@@ -105,39 +119,99 @@ class MultiObstacleTracker:
         """Advance every track by one step of the constant-velocity model (no detection, no miss)."""
         _predict(self._state, self._n, self._params)
 
-    def step(self, detections_world: FloatArray) -> None:
+    def step(self, detections_world: FloatArray, variances_m2: FloatArray | None = None) -> None:
         """Predict, associate ``detections_world (K, 2)`` (m), update, then births and deaths.
 
-        Rows with a non-finite coordinate are ignored.
+        ``variances_m2 (K,)`` is each detection's measurement variance per axis (m^2), at least
+        ``measurement_std_m ** 2`` (the default). Rows with a non-finite coordinate or variance are ignored.
         """
         z = np.asarray(detections_world, dtype=np.float64).reshape(-1, 2)
-        if z.shape[0] and not np.isfinite(z).all():
-            z = z[np.isfinite(z).all(axis=1)]
-        z = np.ascontiguousarray(z)
-        n_det = z.shape[0]
-        if self._n + n_det > self._state.shape[0]:
-            self._grow(self._n + n_det)
-        cost = _predict_and_cost(self._state, self._n, z, self._params)
-        if self._n and n_det:
-            rows, cols = linear_sum_assignment(cost)
-            rows = rows.astype(np.int64)
-            cols = cols.astype(np.int64)
+        floor = self.config.measurement_std_m**2
+        if variances_m2 is None:
+            var = np.full(z.shape[0], floor)
         else:
-            rows = cols = np.zeros(0, dtype=np.int64)
-        cfg = self.config
-        self._n, self._next_id = _correct(
+            var = np.asarray(variances_m2, dtype=np.float64).reshape(-1)
+            if var.shape[0] != z.shape[0]:
+                raise ValueError(f"{var.shape[0]} variances for {z.shape[0]} detections")
+            var = np.maximum(var, floor)
+        ok = np.isfinite(z).all(axis=1) & np.isfinite(var)
+        self.step_trusted(np.ascontiguousarray(z[ok]), np.ascontiguousarray(var[ok]))
+
+    def step_trusted(self, z: FloatArray, var: FloatArray) -> None:
+        """:meth:`step` without input checks: ``z (K, 2)`` and ``var (K,)`` C-contiguous float64, finite."""
+        k = z.shape[0]
+        self._reserve(k)
+        self._z[:k] = z
+        self._var[:k] = var
+        self._associate(k, _prepare(self._state, self._n, self._z, k, self._params, self._cost))
+
+    def step_robot_frame(
+        self, det: FloatArray, k: int, x: float, y: float, theta: float, fit_gain: float
+    ) -> TrackSet:
+        """:meth:`step` on the segmentation kernel's rows (robot frame) seen from pose ``(x, y, theta)``.
+
+        The first ``k`` rows of ``det`` hold ``cx, cy, first, last, n_points, fit_rms``; a detection's
+        measurement variance is ``measurement_std_m**2 + (fit_gain * fit_rms)**2 / n_points``. Returns
+        :meth:`track_set`.
+        """
+        self._reserve(k)
+        floor = self.config.measurement_std_m
+        conflict = _prepare_robot_frame(
+            det,
+            k,
+            x,
+            y,
+            theta,
+            floor,
+            fit_gain,
+            self._z,
+            self._var,
+            self._state,
+            self._n,
+            self._params,
+            self._cost,
+        )
+        return self._associate(k, conflict, export=True)
+
+    def _reserve(self, k: int) -> None:
+        if self._n + k > self._state.shape[0]:
+            self._grow(self._n + k)
+        if k > self._z.shape[0] or self._cost.shape != (self._state.shape[0], self._z.shape[0]):
+            cap_k = max(k, self._z.shape[0])
+            self._z = np.zeros((cap_k, 2))
+            self._var = np.zeros(cap_k)
+            self._cost = np.zeros((self._state.shape[0], cap_k))
+
+    def _associate(self, k: int, conflict: bool, export: bool = False) -> TrackSet:
+        """Kuhn-Munkres where detections compete for tracks, then the Kalman update and the life cycle.
+
+        Without competition (each gated pair alone in its row and column) the optimal assignment is the
+        set of gated pairs itself, which the compiled update reads straight from the cost matrix.
+        """
+        n = self._n
+        if conflict:
+            rows, cols = linear_sum_assignment(self._cost[:n, :k])
+        else:
+            rows = cols = _NO_PAIRS
+        self._n, self._next_id, m = _correct(
             self._state,
             self._meta,
-            self._n,
-            z,
+            n,
+            self._z,
+            self._var,
+            k,
             rows,
             cols,
-            cost,
+            conflict,
+            self._cost,
             self._params,
-            cfg.confirm_hits,
-            cfg.max_misses,
+            self._ints,
             self._next_id,
+            self._out_ids,
+            self._out_state,
+            export,
         )
+        return self._reported(m) if export else _EMPTY
 
     def _grow(self, needed: int) -> None:
         cap = max(needed, 2 * self._state.shape[0])
@@ -146,16 +220,24 @@ class MultiObstacleTracker:
         state[: self._n] = self._state[: self._n]
         meta[: self._n] = self._meta[: self._n]
         self._state, self._meta = state, meta
+        self._out_ids = np.zeros(cap, dtype=np.int64)
+        self._out_state = np.zeros((cap, 4))
+        self._cost = np.zeros((cap, self._z.shape[0]))
 
     def track_set(self) -> TrackSet:
         """Confirmed tracks (world frame); also those coasting through misses when ``report_coasting``."""
-        cfg = self.config
-        ids, pos, vel = _export(self._state, self._meta, self._n, cfg.confirm_hits, cfg.report_coasting)
+        m = _export(self._state, self._meta, self._n, self._ints, self._out_ids, self._out_state)
+        return self._reported(m)
+
+    def _reported(self, m: int) -> TrackSet:
+        """A :class:`TrackSet` (fresh arrays) of the first ``m`` exported rows."""
+        if m == 0:
+            return TrackSet.empty()
         return TrackSet(
-            ids=ids,
-            positions_world=pos,
-            velocities_world=vel,
-            radii_m=np.full(ids.shape[0], cfg.obstacle_radius_m),
+            ids=self._out_ids[:m].copy(),
+            positions_world=self._out_state[:m, 0:2].copy(),
+            velocities_world=self._out_state[:m, 2:4].copy(),
+            radii_m=np.full(m, self.config.obstacle_radius_m),
         )
 
 
@@ -174,17 +256,58 @@ def _predict(state: FloatArray, n: int, params: FloatArray) -> None:
 
 
 @njit(cache=True)
-def _predict_and_cost(state: FloatArray, n: int, z: FloatArray, params: FloatArray) -> FloatArray:
-    """Predict in place; return the ``(n, K)`` centre-distance cost, ``_FAR`` beyond the gate."""
+def _prepare(state: FloatArray, n: int, z: FloatArray, k: int, params: FloatArray, cost: FloatArray) -> bool:
+    """Predict in place; fill ``cost[:n, :k]`` with centre distances (``_FAR`` beyond the gate).
+
+    Returns whether any detection or track has more than one gated partner (then the assignment needs
+    solving).
+    """
     _predict(state, n, params)
-    k = z.shape[0]
     gate = params[7]
-    cost = np.empty((n, k))
+    conflict = False
+    col_count = np.zeros(k, dtype=np.int64)
     for t in range(n):
+        row_count = 0
         for j in range(k):
             d = math.sqrt((state[t, _X] - z[j, 0]) ** 2 + (state[t, _Y] - z[j, 1]) ** 2)
-            cost[t, j] = d if d <= gate else _FAR
-    return cost
+            if d <= gate:
+                cost[t, j] = d
+                row_count += 1
+                col_count[j] += 1
+            else:
+                cost[t, j] = _FAR
+        if row_count > 1:
+            conflict = True
+    for j in range(k):
+        if col_count[j] > 1:
+            conflict = True
+    return conflict
+
+
+@njit(cache=True)
+def _prepare_robot_frame(
+    det: FloatArray,
+    k: int,
+    x: float,
+    y: float,
+    theta: float,
+    floor_std: float,
+    gain: float,
+    z: FloatArray,
+    var: FloatArray,
+    state: FloatArray,
+    n: int,
+    params: FloatArray,
+    cost: FloatArray,
+) -> bool:
+    """Robot-frame kernel rows to world-frame detections and their variances, then :func:`_prepare`."""
+    c = math.cos(theta)
+    s = math.sin(theta)
+    for j in range(k):
+        z[j, 0] = x + c * det[j, 0] - s * det[j, 1]
+        z[j, 1] = y + s * det[j, 0] + c * det[j, 1]
+        var[j] = floor_std * floor_std + (gain * det[j, 5]) ** 2 / max(det[j, 4], 1.0)
+    return _prepare(state, n, z, k, params, cost)
 
 
 @njit(cache=True)
@@ -193,23 +316,35 @@ def _correct(
     meta: NDArray[np.int64],
     n: int,
     z: FloatArray,
-    rows: NDArray[np.int64],
-    cols: NDArray[np.int64],
+    var: FloatArray,
+    k: int,
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    solved: bool,
     cost: FloatArray,
     params: FloatArray,
-    confirm_hits: int,
-    max_misses: int,
+    ints: NDArray[np.int64],
     next_id: int,
-) -> tuple[int, int]:
-    """Kalman-update the associated tracks, age the others, delete the dead, append births."""
-    r_meas = params[4]
+    out_ids: NDArray[np.int64],
+    out_state: FloatArray,
+    export: bool,
+) -> tuple[int, int, int]:
+    """Kalman-update the associated tracks, age the others, delete the dead, append births, and (with
+    ``export``) write the reported tracks into ``out_ids, out_state``.
+
+    Pairs come from ``rows, cols`` when the assignment was ``solved``, else from the gated entries of
+    ``cost`` (each then alone in its row and column). Returns the new track count, the next id and the
+    number of reported tracks.
+    """
+    confirm_hits = ints[0]
+    max_misses = ints[1]
     vmax = params[6]
-    k = z.shape[0]
     hit = np.zeros(n, dtype=np.bool_)
     used = np.zeros(k, dtype=np.bool_)
-    for a in range(rows.shape[0]):
-        t = rows[a]
-        j = cols[a]
+    n_pairs = rows.shape[0] if solved else n * k
+    for a in range(n_pairs):
+        t = int(rows[a]) if solved else a // max(k, 1)
+        j = int(cols[a]) if solved else a - t * k
         if cost[t, j] >= _FAR:
             continue
         hit[t] = True
@@ -217,7 +352,7 @@ def _correct(
         p_pp = state[t, _PPP]
         p_pv = state[t, _PPV]
         p_vv = state[t, _PVV]
-        s = p_pp + r_meas
+        s = p_pp + var[j]
         k_p = p_pp / s
         k_v = p_pv / s
         ix = z[j, 0] - state[t, _X]
@@ -247,8 +382,10 @@ def _correct(
         alive = meta[t, _MISSES] < max_misses if confirmed else meta[t, _MISSES] == 0
         if alive:
             if out != t:
-                state[out, :] = state[t, :]
-                meta[out, :] = meta[t, :]
+                for c in range(7):
+                    state[out, c] = state[t, c]
+                for c in range(3):
+                    meta[out, c] = meta[t, c]
             out += 1
     # births
     for j in range(k):
@@ -258,7 +395,7 @@ def _correct(
         state[out, _Y] = z[j, 1]
         state[out, _VX] = 0.0
         state[out, _VY] = 0.0
-        state[out, _PPP] = r_meas
+        state[out, _PPP] = var[j]
         state[out, _PPV] = 0.0
         state[out, _PVV] = params[5]
         meta[out, _ID] = next_id
@@ -266,27 +403,29 @@ def _correct(
         meta[out, _MISSES] = 0
         next_id += 1
         out += 1
-    return out, next_id
+    m = _export(state, meta, out, ints, out_ids, out_state) if export else 0
+    return out, next_id, m
 
 
 @njit(cache=True)
 def _export(
-    state: FloatArray, meta: NDArray[np.int64], n: int, confirm_hits: int, report_coasting: bool
-) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+    state: FloatArray,
+    meta: NDArray[np.int64],
+    n: int,
+    ints: NDArray[np.int64],
+    out_ids: NDArray[np.int64],
+    out_state: FloatArray,
+) -> int:
+    """Write the reported tracks (confirmed; coasting ones only with ``report_coasting``); their count."""
+    confirm_hits = ints[0]
+    coasting = ints[2] != 0
     m = 0
     for t in range(n):
-        if meta[t, _HITS] >= confirm_hits and (report_coasting or meta[t, _MISSES] == 0):
+        if meta[t, _HITS] >= confirm_hits and (coasting or meta[t, _MISSES] == 0):
+            out_ids[m] = meta[t, _ID]
+            out_state[m, 0] = state[t, _X]
+            out_state[m, 1] = state[t, _Y]
+            out_state[m, 2] = state[t, _VX]
+            out_state[m, 3] = state[t, _VY]
             m += 1
-    ids = np.empty(m, dtype=np.int64)
-    pos = np.empty((m, 2))
-    vel = np.empty((m, 2))
-    i = 0
-    for t in range(n):
-        if meta[t, _HITS] >= confirm_hits and (report_coasting or meta[t, _MISSES] == 0):
-            ids[i] = meta[t, _ID]
-            pos[i, 0] = state[t, _X]
-            pos[i, 1] = state[t, _Y]
-            vel[i, 0] = state[t, _VX]
-            vel[i, 1] = state[t, _VY]
-            i += 1
-    return ids, pos, vel
+    return m
