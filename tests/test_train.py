@@ -15,9 +15,19 @@ from risknav.config import ConfigError
 from risknav.env import CrowdNavEnv
 
 TINY = {
-    "scenario": "empty", "perception": "oracle", "scan_sectors": 36, "net_arch": (32, 32),
-    "batch_size": 32, "learning_starts": 100, "total_steps": 400, "n_envs": 2, "eval_every_steps": 400,
-    "eval_train_episodes": 1, "eval_test_episodes": 0, "eval_max_steps": 20, "checkpoint_every_steps": 200,
+    "scenario": "empty",
+    "perception": "oracle",
+    "scan_sectors": 36,
+    "net_arch": (32, 32),
+    "batch_size": 32,
+    "learning_starts": 100,
+    "total_steps": 400,
+    "n_envs": 2,
+    "eval_every_steps": 400,
+    "eval_train_episodes": 1,
+    "eval_test_episodes": 0,
+    "eval_max_steps": 20,
+    "checkpoint_every_steps": 200,
     "buffer_size": 5000,
 }
 
@@ -34,8 +44,10 @@ def test_same_seed_gives_identical_training(tmp_path: Path) -> None:
     for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
         np.testing.assert_array_equal(wa, wb)
     c = train(TrainConfig(**{**TINY, "seed": 1}), runs_dir=tmp_path / "c")  # type: ignore[arg-type]
-    assert any(not np.array_equal(x, y) for x, y in
-               zip(_weights(a / "final.npz"), _weights(c / "final.npz"), strict=True))
+    assert any(
+        not np.array_equal(x, y)
+        for x, y in zip(_weights(a / "final.npz"), _weights(c / "final.npz"), strict=True)
+    )
 
 
 def test_run_folder_and_resume(tmp_path: Path) -> None:
@@ -56,7 +68,7 @@ def test_run_folder_and_resume(tmp_path: Path) -> None:
 
 def test_config_file_is_strict(tmp_path: Path) -> None:
     path = tmp_path / "cfg.toml"
-    path.write_text('total_stepz = 10\n')
+    path.write_text("total_stepz = 10\n")
     with pytest.raises(ConfigError, match="total_stepz"):
         load_train_config(path)
     path.write_text('total_steps = "many"\n')
@@ -113,9 +125,18 @@ def test_validate_counts_successes() -> None:
 @pytest.mark.slow
 def test_td3_learns_the_empty_arena(tmp_path: Path) -> None:
     """TD3 reaches the goal in an obstacle-free arena within a fixed budget (about 3-5 minutes)."""
-    cfg = TrainConfig(scenario="empty", perception="oracle", scan_sectors=36, total_steps=24_000, n_envs=4,
-                      eval_every_steps=8_000, eval_train_episodes=20, eval_test_episodes=0,
-                      learning_starts=2_000, checkpoint_every_steps=100_000)
+    cfg = TrainConfig(
+        scenario="empty",
+        perception="oracle",
+        scan_sectors=36,
+        total_steps=24_000,
+        n_envs=4,
+        eval_every_steps=8_000,
+        eval_train_episodes=20,
+        eval_test_episodes=0,
+        learning_starts=2_000,
+        checkpoint_every_steps=100_000,
+    )
     run = train(cfg, runs_dir=tmp_path)
     best = json.loads((run / "best.json").read_text())
     assert best["empty"] >= 0.9, best

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,7 +97,7 @@ class TrackSet:
         return int(self.ids.shape[0])
 
 
-class Outcome(str, Enum):
+class Outcome(StrEnum):
     """How an episode ended (or ``RUNNING`` while it has not)."""
 
     RUNNING = "running"

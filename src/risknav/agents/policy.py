@@ -57,7 +57,9 @@ def load_policy(spec: str) -> Policy:
         name = spec.split(":", 1)[1]
         path = PRETRAINED_DIR / f"{name}.npz"
         if not path.is_file():
-            raise ConfigError(f"unknown pretrained policy '{name}' (shipped: {', '.join(pretrained_names())})")
+            raise ConfigError(
+                f"unknown pretrained policy '{name}' (shipped: {', '.join(pretrained_names())})"
+            )
         spec_path = path
     else:
         spec_path = Path(spec)
@@ -76,4 +78,5 @@ def check_observation_size(policy: Policy, size: int) -> None:
         raise ConfigError(
             f"policy {policy.name} expects observations of size {policy.observation_size}, but the "
             f"environment gives {size} (k={policy.observation.k}, scan_sectors="
-            f"{policy.observation.scan_sectors}); evaluate with the settings it was trained with")
+            f"{policy.observation.scan_sectors}); evaluate with the settings it was trained with"
+        )

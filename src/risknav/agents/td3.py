@@ -24,8 +24,13 @@ FORMAT = "risknav-policy-v1"
 class MlpPolicy:
     """A deterministic actor ``a = tanh(W_n relu(... relu(W_0 o + b_0)))`` in numpy."""
 
-    def __init__(self, weights: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
-                 observation: ObservationSpec, name: str, meta: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        weights: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
+        observation: ObservationSpec,
+        name: str,
+        meta: dict[str, Any],
+    ) -> None:
         self.weights = weights
         self.observation = observation
         self.name = name
@@ -41,8 +46,12 @@ class MlpPolicy:
         return x.astype(np.float32)
 
 
-def save_policy_file(path: str | Path, weights: list[tuple[NDArray[Any], NDArray[Any]]],
-                     observation: ObservationSpec, meta: dict[str, Any]) -> Path:
+def save_policy_file(
+    path: str | Path,
+    weights: list[tuple[NDArray[Any], NDArray[Any]]],
+    observation: ObservationSpec,
+    meta: dict[str, Any],
+) -> Path:
     p = Path(path)
     header = {"format": FORMAT, "observation": observation.__dict__, **meta}
     arrays: dict[str, Any] = {"header": np.array(json.dumps(header))}

@@ -75,8 +75,9 @@ class TrainConfig:
 
     @property
     def observation(self) -> ObservationSpec:
-        return ObservationSpec(k=self.k, cp=self.cp, scan_sectors=self.scan_sectors,
-                               perception=self.perception)
+        return ObservationSpec(
+            k=self.k, cp=self.cp, scan_sectors=self.scan_sectors, perception=self.perception
+        )
 
 
 def load_train_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> TrainConfig:
@@ -96,8 +97,14 @@ def load_train_config(path: str | Path | None, overrides: dict[str, Any] | None 
 
 
 def make_env(cfg: TrainConfig, scenario: str | None = None) -> CrowdNavEnv:
-    return CrowdNavEnv(scenario=scenario or cfg.scenario, k=cfg.k, cp=cfg.cp, perception=cfg.perception,
-                       scan_sectors=cfg.scan_sectors, reward=cfg.reward)
+    return CrowdNavEnv(
+        scenario=scenario or cfg.scenario,
+        k=cfg.k,
+        cp=cfg.cp,
+        perception=cfg.perception,
+        scan_sectors=cfg.scan_sectors,
+        reward=cfg.reward,
+    )
 
 
 def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
@@ -129,17 +136,26 @@ def provenance(cfg: TrainConfig) -> dict[str, Any]:
     import torch
 
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=10).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).parent,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
     return {
         "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(cfg).items()},
         "git_commit": commit,
         "command": " ".join(sys.argv),
-        "versions": {"python": platform.python_version(), "numpy": np.__version__,
-                     "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
-                     "gymnasium": gymnasium.__version__},
+        "versions": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "gymnasium": gymnasium.__version__,
+        },
         "machine": platform.platform(),
     }
 
@@ -163,13 +179,20 @@ def _callback_class() -> type:
             from tqdm import tqdm
 
             self.next_eval = (self.num_timesteps // self.cfg.eval_every_steps + 1) * self.cfg.eval_every_steps
-            self.next_ckpt = ((self.num_timesteps // self.cfg.checkpoint_every_steps + 1)
-                              * self.cfg.checkpoint_every_steps)
+            self.next_ckpt = (
+                self.num_timesteps // self.cfg.checkpoint_every_steps + 1
+            ) * self.cfg.checkpoint_every_steps
             state = self.run_dir / "best.json"
             if state.is_file():
                 self.best = float(json.loads(state.read_text())["score"])
-            self.bar = tqdm(total=self.cfg.total_steps, initial=self.num_timesteps, unit="step",
-                            desc="train", file=sys.stderr, mininterval=2.0)
+            self.bar = tqdm(
+                total=self.cfg.total_steps,
+                initial=self.num_timesteps,
+                unit="step",
+                desc="train",
+                file=sys.stderr,
+                mininterval=2.0,
+            )
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -192,9 +215,13 @@ def _callback_class() -> type:
             t0 = time.perf_counter()
             result = validate(policy, self.cfg)
             recent = self.outcomes[-200:]
-            row = {"timesteps": self.num_timesteps, "wall_s": round(time.time() - self.start_wall, 1),
-                   "train_success_recent": (recent.count("success") / len(recent)) if recent else 0.0,
-                   "validate_s": round(time.perf_counter() - t0, 1), **result}
+            row = {
+                "timesteps": self.num_timesteps,
+                "wall_s": round(time.time() - self.start_wall, 1),
+                "train_success_recent": (recent.count("success") / len(recent)) if recent else 0.0,
+                "validate_s": round(time.perf_counter() - t0, 1),
+                **result,
+            }
             path = self.run_dir / "validation.csv"
             new = not path.exists()
             with path.open("a", newline="") as f:
@@ -204,20 +231,31 @@ def _callback_class() -> type:
                 w.writerow(row)
             for key, value in result.items():
                 self.logger.record(f"validation/{key}", value)
-            self.bar.write(f"[{self.num_timesteps} steps, {row['wall_s']:.0f} s] validation "
-                           + " ".join(f"{k}={v:.2f}" for k, v in result.items()))
-            export_policy(self.model, self.cfg, self.run_dir / "checkpoints" / f"policy_{self.num_timesteps}.npz",
-                          {"timesteps": self.num_timesteps, "validation": result})
+            self.bar.write(
+                f"[{self.num_timesteps} steps, {row['wall_s']:.0f} s] validation "
+                + " ".join(f"{k}={v:.2f}" for k, v in result.items())
+            )
+            export_policy(
+                self.model,
+                self.cfg,
+                self.run_dir / "checkpoints" / f"policy_{self.num_timesteps}.npz",
+                {"timesteps": self.num_timesteps, "validation": result},
+            )
             if result["score"] > self.best:
                 self.best = result["score"]
-                export_policy(self.model, self.cfg, self.run_dir / "policy.npz",
-                              {"timesteps": self.num_timesteps, "validation": result})
+                export_policy(
+                    self.model,
+                    self.cfg,
+                    self.run_dir / "policy.npz",
+                    {"timesteps": self.num_timesteps, "validation": result},
+                )
                 (self.run_dir / "best.json").write_text(json.dumps({"score": self.best, **row}))
 
         def _checkpoint(self) -> None:
             ck = self.run_dir / "checkpoints"
-            self.model.save(ck / "latest_model.zip")
-            self.model.save_replay_buffer(ck / "latest_replay.pkl")
+            model: Any = self.model
+            model.save(ck / "latest_model.zip")
+            model.save_replay_buffer(ck / "latest_replay.pkl")
             (ck / "latest.json").write_text(json.dumps({"timesteps": self.num_timesteps}))
 
     return RunCallback
@@ -225,8 +263,12 @@ def _callback_class() -> type:
 
 def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"algorithm": "TD3", "net_arch": list(cfg.net_arch), "train_config": provenance(cfg)["config"],
-            **extra}
+    meta = {
+        "algorithm": "TD3",
+        "net_arch": list(cfg.net_arch),
+        "train_config": provenance(cfg)["config"],
+        **extra,
+    }
     return save_policy_file(path, actor_weights(model), cfg.observation, meta)
 
 
@@ -243,8 +285,9 @@ def train(cfg: TrainConfig, runs_dir: str | Path = "runs", resume: str | Path | 
     if resume is not None:
         run_dir = Path(resume)
         saved = json.loads((run_dir / "run.json").read_text())
-        cfg = replace(from_mapping(TrainConfig, saved["config"], str(run_dir / "run.json")),
-                      total_steps=cfg.total_steps)
+        cfg = replace(
+            from_mapping(TrainConfig, saved["config"], str(run_dir / "run.json")), total_steps=cfg.total_steps
+        )
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = Path(runs_dir) / f"{cfg.scenario}__{cfg.exp_name}__{cfg.seed}__{stamp}"
@@ -271,24 +314,36 @@ def train(cfg: TrainConfig, runs_dir: str | Path = "runs", resume: str | Path | 
         model.load_replay_buffer(run_dir / "checkpoints" / "latest_replay.pkl")
         reset = False
     else:
-        n_actions = venv.action_space.shape[0]
+        n_actions = 2  # (v, w)
         model = TD3(
-            "MlpPolicy", venv, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-            learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
-            train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, policy_delay=cfg.policy_delay,
-            target_policy_noise=cfg.target_noise, target_noise_clip=cfg.target_noise_clip,
+            "MlpPolicy",
+            venv,
+            learning_rate=cfg.learning_rate,
+            buffer_size=cfg.buffer_size,
+            learning_starts=cfg.learning_starts,
+            batch_size=cfg.batch_size,
+            tau=cfg.tau,
+            gamma=cfg.gamma,
+            train_freq=cfg.train_freq,
+            gradient_steps=cfg.gradient_steps,
+            policy_delay=cfg.policy_delay,
+            target_policy_noise=cfg.target_noise,
+            target_noise_clip=cfg.target_noise_clip,
             action_noise=NormalActionNoise(np.zeros(n_actions), cfg.action_noise_std * np.ones(n_actions)),
-            policy_kwargs={"net_arch": list(cfg.net_arch),
-                           "optimizer_kwargs": {"fused": True} if cfg.fused_adam else {}},
-            seed=cfg.seed, device="cpu", verbose=0,
+            policy_kwargs={
+                "net_arch": list(cfg.net_arch),
+                "optimizer_kwargs": {"fused": True} if cfg.fused_adam else {},
+            },
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
         )
         reset = True
     model.set_logger(logger)
     callback = _callback_class()(cfg, run_dir, time.time())
     remaining = cfg.total_steps - (0 if reset else model.num_timesteps)
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset,
-                    log_interval=10)
+        model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset, log_interval=10)
     export_policy(model, cfg, run_dir / "final.npz", {"timesteps": int(model.num_timesteps)})
     if not (run_dir / "policy.npz").exists():
         export_policy(model, cfg, run_dir / "policy.npz", {"timesteps": int(model.num_timesteps)})

@@ -6,8 +6,19 @@ import argparse
 
 from risknav.agents.train import TrainConfig, load_train_config, train
 
-_OVERRIDABLE = ("scenario", "exp_name", "seed", "total_steps", "n_envs", "k", "cp", "perception",
-                "scan_sectors", "reward", "eval_every_steps")
+_OVERRIDABLE = (
+    "scenario",
+    "exp_name",
+    "seed",
+    "total_steps",
+    "n_envs",
+    "k",
+    "cp",
+    "perception",
+    "scan_sectors",
+    "reward",
+    "eval_every_steps",
+)
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,8 +28,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     defaults = TrainConfig()
     for name in _OVERRIDABLE:
         value = getattr(defaults, name)
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=type(value), default=None,
-                            help=f"override (default {value})")
+        parser.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=name,
+            type=type(value),
+            default=None,
+            help=f"override (default {value})",
+        )
 
 
 def run_train(args: argparse.Namespace) -> int:

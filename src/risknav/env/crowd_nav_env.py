@@ -115,7 +115,8 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = gym.spaces.Box(self.builder.low, self.builder.high, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.perception: Perception = PERCEPTIONS[perception](
-            self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s)
+            self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s
+        )
         self.steps = 0
         self.outcome = Outcome.RUNNING
         self.last_scan: Scan | None = None
@@ -124,13 +125,15 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._renderer: Any = None
 
     # ---------------------------------------------------------------------------------------- gym API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
         self.world.spawn(self.np_random)
         if self.perception_name == "lidar":  # the tracker's nominal radius follows the scenario
-            self.perception = PERCEPTIONS["lidar"](self.world, self.lidar_cfg.range_max_m,
-                                                   self.robot_cfg.dt_s)
+            self.perception = PERCEPTIONS["lidar"](
+                self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s
+            )
         self.perception.reset()
         self.reward_fn.reset(self.world.robot_pose, self.world.goal)
         self.steps = 0
@@ -141,8 +144,9 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info["goal_position"] = (float(self.world.goal[0]), float(self.world.goal[1]))
         return obs, info
 
-    def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool,
-                                                          dict[str, Any]]:
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         if self.outcome is not Outcome.RUNNING:
             raise RuntimeError("step() called on a finished episode: call reset() first")
         v, w = self.action_to_command(action)
@@ -151,7 +155,8 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         obs = self._observe()
         info = self._ground_truth_info()
         reward, terms, reached = self.reward_fn(
-            self.world.robot_pose, collided, info["ego_violation"], info["max_p_ttc"] > SOCIAL_P_TTC)
+            self.world.robot_pose, collided, info["ego_violation"], info["max_p_ttc"] > SOCIAL_P_TTC
+        )
         terminated = collided or reached
         truncated = not terminated and self.steps >= self.max_steps
         if collided:
@@ -208,9 +213,17 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         lc = self.lidar_cfg
         if w.obstacle_positions.shape[0]:
             _, p_ttc, _, _, dist = cp_kernel(
-                w.robot_pose.position, w.robot_velocity_world(), w.obstacle_positions,
-                w.obstacle_velocities, w.obstacle_radii, self.robot_cfg.radius_m, 0.5,
-                self.robot_cfg.dt_s, lc.range_min_m, lc.range_max_m)
+                w.robot_pose.position,
+                w.robot_velocity_world(),
+                w.obstacle_positions,
+                w.obstacle_velocities,
+                w.obstacle_radii,
+                self.robot_cfg.radius_m,
+                0.5,
+                self.robot_cfg.dt_s,
+                lc.range_min_m,
+                lc.range_max_m,
+            )
             clearance = float(dist.min())
             max_p_ttc = float(p_ttc.max())
         else:

@@ -3,12 +3,13 @@
 The same builder serves the simulator and the ROS node: it sees only a ``Scan``, an ``EgoState``, the
 goal in the world frame and a ``TrackSet``.
 
-| slice            | content                                                    | range        |
-|------------------|------------------------------------------------------------|--------------|
-| ``o_l`` (S)      | clipped ranges / l_max, min-pooled to S sectors            | [l_min/l_max, 1] |
-| ``o_g`` (3)      | goal distance / goal scale (clipped), sin and cos of bearing | [0, 1], [-1, 1] |
-| ``o_a`` (2)      | v / v_max, w / w_max                                       | [0, 1], [-1, 1] |
-| ``o_co`` (6 K)   | per slot x, y (/ l_max), vx, vy (/ v scale) relative to the robot in its frame, CP, valid | [-1.5, 1.5], [0, 1] |
+| slice          | content                                                        | range            |
+|----------------|----------------------------------------------------------------|------------------|
+| ``o_l`` (S)    | clipped ranges / l_max, min-pooled to S sectors                | [l_min/l_max, 1] |
+| ``o_g`` (3)    | goal distance / goal scale (clipped), sin and cos of bearing   | [0, 1], [-1, 1]  |
+| ``o_a`` (2)    | v / v_max, w / w_max                                           | [0, 1], [-1, 1]  |
+| ``o_co`` (6 K) | per slot: x, y / l_max and vx, vy / v scale (relative to the   | [-1.5, 1.5]      |
+|                | robot, in its frame), then CP and a valid flag                 | [0, 1]           |
 """
 
 from __future__ import annotations
@@ -55,8 +56,9 @@ def clean_ranges(ranges_m: FloatArray, range_min_m: float, range_max_m: float) -
     return np.asarray(_clean(np.ascontiguousarray(ranges_m, dtype=np.float64), range_min_m, range_max_m))
 
 
-def resample_ranges(ranges_m: FloatArray, angle_min_rad: float, angle_increment_rad: float,
-                    n_beams: int) -> FloatArray:
+def resample_ranges(
+    ranges_m: FloatArray, angle_min_rad: float, angle_increment_rad: float, n_beams: int
+) -> FloatArray:
     """Nearest-beam resampling of any scan onto ``n_beams`` beams at ``2 pi i / n_beams``."""
     n_in = ranges_m.shape[0]
     target = 2.0 * np.pi * np.arange(n_beams) / n_beams
@@ -72,8 +74,12 @@ def resample_ranges(ranges_m: FloatArray, angle_min_rad: float, angle_increment_
 class ObservationBuilder:
     """Builds observation vectors; holds preallocated buffers (one builder per environment)."""
 
-    def __init__(self, config: ObservationConfig | None = None, lidar: LidarConfig | None = None,
-                 robot: RobotConfig | None = None) -> None:
+    def __init__(
+        self,
+        config: ObservationConfig | None = None,
+        lidar: LidarConfig | None = None,
+        robot: RobotConfig | None = None,
+    ) -> None:
         self.cfg = config or ObservationConfig()
         self.lidar = lidar or LidarConfig()
         self.robot = robot or RobotConfig()
@@ -109,15 +115,24 @@ class ObservationBuilder:
         """CP and surface distance of every track (CP zero in ``cp="none"`` mode)."""
         lc = self.lidar
         cp, _, _, _, dist = cp_kernel(
-            ego.pose.position, ego.velocity_world, tracks.positions_world, tracks.velocities_world,
-            tracks.radii_m, ego.radius_m, self.cfg.effective_alpha, self.robot.dt_s, lc.range_min_m,
-            lc.range_max_m)
+            ego.pose.position,
+            ego.velocity_world,
+            tracks.positions_world,
+            tracks.velocities_world,
+            tracks.radii_m,
+            ego.radius_m,
+            self.cfg.effective_alpha,
+            self.robot.dt_s,
+            lc.range_min_m,
+            lc.range_max_m,
+        )
         if self.cfg.cp == "none":
             cp = np.zeros_like(cp)
         return cp, dist
 
-    def build(self, scan: Scan, ego: EgoState, goal_world: FloatArray, tracks: TrackSet
-              ) -> tuple[NDArray[np.float32], TopK]:
+    def build(
+        self, scan: Scan, ego: EgoState, goal_world: FloatArray, tracks: TrackSet
+    ) -> tuple[NDArray[np.float32], TopK]:
         out = np.zeros(self.size, np.float32)
         s = self.n_scan
         out[:s] = self.scan_part(scan)

@@ -55,8 +55,9 @@ class PaperReward:
     def distance_to_goal(self, pose: Pose2D) -> float:
         return math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y)
 
-    def __call__(self, pose: Pose2D, collided: bool, ego_violation: bool, social_violation: bool
-                 ) -> tuple[float, dict[str, float], bool]:
+    def __call__(
+        self, pose: Pose2D, collided: bool, ego_violation: bool, social_violation: bool
+    ) -> tuple[float, dict[str, float], bool]:
         """The step's reward, its named terms, and whether the goal was reached."""
         c = self.cfg
         dist = self.distance_to_goal(pose)

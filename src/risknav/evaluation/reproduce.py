@@ -17,8 +17,18 @@ from typing import Any
 
 from risknav.sim.scenarios import PAPER_TESTS
 
-V1_CELLS = ("crossing-4", "crossing-8", "crossing-12", "towards-4", "towards-8", "towards-12", "ahead-4",
-            "ahead-8", "ahead-12", "random-12")
+V1_CELLS = (
+    "crossing-4",
+    "crossing-8",
+    "crossing-12",
+    "towards-4",
+    "towards-8",
+    "towards-12",
+    "ahead-4",
+    "ahead-8",
+    "ahead-12",
+    "random-12",
+)
 PAPER_CSV = Path(__file__).with_name("data") / "paper_results_v1.csv"
 
 
@@ -37,8 +47,15 @@ def result_path(out_dir: Path, policy: str, scenario: str) -> Path:
     return out_dir / f"{safe}__{scenario}.json"
 
 
-def run_suite(policies: list[str], scenarios: list[str], episodes: int, seed: int, out_dir: Path,
-              workers: int, perception: str | None) -> list[Path]:
+def run_suite(
+    policies: list[str],
+    scenarios: list[str],
+    episodes: int,
+    seed: int,
+    out_dir: Path,
+    workers: int,
+    perception: str | None,
+) -> list[Path]:
     from risknav.agents.policy import load_policy
     from risknav.evaluation.rollout import evaluate
 
@@ -47,15 +64,18 @@ def run_suite(policies: list[str], scenarios: list[str], episodes: int, seed: in
     for spec in policies:
         policy = load_policy(spec)
         for scenario in scenarios:
-            result = evaluate(policy, scenario, episodes, seed, perception=perception, workers=workers,
-                              progress=True)
+            result = evaluate(
+                policy, scenario, episodes, seed, perception=perception, workers=workers, progress=True
+            )
             path = result_path(out_dir, spec, scenario)
             tmp = path.with_suffix(".tmp")
             tmp.write_text(json.dumps(result, indent=1))
             tmp.replace(path)
             written.append(path)
-            print(f"{spec:>24} {scenario:>18}: success {result['success_rate']:.2f} "
-                  f"collision {result['collision_rate']:.2f} timeout {result['timeout_rate']:.2f}")
+            print(
+                f"{spec:>24} {scenario:>18}: success {result['success_rate']:.2f} "
+                f"collision {result['collision_rate']:.2f} timeout {result['timeout_rate']:.2f}"
+            )
     return written
 
 
@@ -67,8 +87,9 @@ def load_paper() -> dict[tuple[str, str], dict[str, float]]:
     rows: dict[tuple[str, str], dict[str, float]] = {}
     with PAPER_CSV.open() as f:
         for row in csv.DictReader(line for line in f if not line.startswith("#")):
-            rows[(row["scenario"], row["policy"])] = {k: float(v) for k, v in row.items()
-                                                     if k not in ("scenario", "policy")}
+            rows[(row["scenario"], row["policy"])] = {
+                k: float(v) for k, v in row.items() if k not in ("scenario", "policy")
+            }
     return rows
 
 
@@ -83,17 +104,22 @@ def _ci(r: dict[str, Any], key: str, scale: float = 1.0, digits: int = 1) -> str
 
 
 def paper_table(results: list[dict[str, Any]]) -> list[str]:
-    lines = ["| scenario | policy | perception | episodes | success % | collision % | timeout % | arrival s "
-             "| ego | social | ego (in range) | social (in range) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted((r for r in results if r["scenario"] in PAPER_TESTS),
-                    key=lambda r: (PAPER_TESTS.index(r["scenario"]), r["policy"])):
+    lines = [
+        "| scenario | policy | perception | episodes | success % | collision % | timeout % | arrival s "
+        "| ego | social | ego (in range) | social (in range) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(
+        (r for r in results if r["scenario"] in PAPER_TESTS),
+        key=lambda r: (PAPER_TESTS.index(r["scenario"]), r["policy"]),
+    ):
         lines.append(
             f"| {r['scenario']} | {r['policy']} | {r['perception']} | {r['episodes']} | "
             f"{_ci(r, 'success_rate', 100)} | {_ci(r, 'collision_rate', 100)} | "
             f"{_ci(r, 'timeout_rate', 100)} | {_ci(r, 'arrival_time_s')} | {_ci(r, 'ego_score')} | "
             f"{_ci(r, 'social_score')} | {_ci(r, 'ego_score_in_range')} | "
-            f"{_ci(r, 'social_score_in_range')} |")
+            f"{_ci(r, 'social_score_in_range')} |"
+        )
     return lines
 
 
@@ -110,8 +136,12 @@ def v1_table(results: list[dict[str, Any]], paper: dict[tuple[str, str], dict[st
             if not any((p, name) in by for p in policies):
                 continue
             pp = paper.get((cell, f"ours_{speed}"))
-            paper_txt = (f"{pp['success_pct']:.0f} / {pp['arrival_time_s']:.1f} / {pp['ego_score']:.1f} / "
-                         f"{pp['social_score']:.1f}" if pp else "-")
+            paper_txt = (
+                f"{pp['success_pct']:.0f} / {pp['arrival_time_s']:.1f} / {pp['ego_score']:.1f} / "
+                f"{pp['social_score']:.1f}"
+                if pp
+                else "-"
+            )
             cells = []
             for p in policies:
                 r = by.get((p, name))
@@ -119,8 +149,10 @@ def v1_table(results: list[dict[str, Any]], paper: dict[tuple[str, str], dict[st
                     cells.append("-")
                     continue
                 at = r["arrival_time_s"]
-                cells.append(f"{100 * r['success_rate']:.0f} / {'-' if at is None else f'{at:.1f}'} / "
-                             f"{r['ego_score_in_range']:.1f} / {r['social_score_in_range']:.1f}")
+                cells.append(
+                    f"{100 * r['success_rate']:.0f} / {'-' if at is None else f'{at:.1f}'} / "
+                    f"{r['ego_score_in_range']:.1f} / {r['social_score_in_range']:.1f}"
+                )
             lines.append(f"| {name} | {paper_txt} | " + " | ".join(cells) + " |")
     return lines
 
@@ -133,8 +165,11 @@ def plot_results(results: list[dict[str, Any]], path: Path) -> Path:
 
     rows = [r for r in results if r["scenario"] in PAPER_TESTS]
     policies = sorted({r["policy"] for r in rows})
-    metrics = [("success_rate", "success %", 100.0), ("ego_score", "ego score", 1.0),
-               ("social_score", "social score", 1.0)]
+    metrics = [
+        ("success_rate", "success %", 100.0),
+        ("ego_score", "ego score", 1.0),
+        ("social_score", "social score", 1.0),
+    ]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     width = 0.8 / max(1, len(policies))
     for ax, (key, label, scale) in zip(axes, metrics, strict=True):
@@ -183,11 +218,7 @@ def plot_learning_curve(validation_csv: Path, path: Path) -> Path | None:
         ax.plot(steps, [100 * float(r[key]) for r in rows], marker=".", label=key)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success % (validation seeds)")
-    top = ax.secondary_xaxis("top", functions=(
-        lambda s: [minutes[0] + (x - steps[0]) * (minutes[-1] - minutes[0]) / max(1, steps[-1] - steps[0])
-                   for x in s] if hasattr(s, "__iter__") else s,
-        lambda m: m))
-    top.set_xlabel("wall-clock minutes (2-core CPU, approx.)")
+    ax.set_title(f"{steps[-1]} steps in {minutes[-1]:.0f} min of training (2-core CPU)", fontsize=9)
     ax.legend(fontsize=7)
     ax.set_ylim(0, 102)
     fig.tight_layout()
@@ -203,41 +234,73 @@ def write_report(out_dir: Path, docs: Path, learning_curve: Path | None = None) 
         raise ValueError(f"no result JSON files in {out_dir}")
     img = docs.parent / "img"
     plot = plot_results(results, img / "paper_tests.png")
-    lines = ["# Results", "",
-             f"Generated by `risknav reproduce --report-only --out {out_dir}` from the JSON files there; "
-             "do not edit by hand.", "",
-             "Collisions end episodes and count as failures (the authors' tests let robots drive through "
-             "obstacles). Rates and scores carry 95% intervals (Wilson for rates). Arrival time is simulated "
-             "time (steps x 0.15 s) over successful episodes.", "",
-             "## The paper's four 20-obstacle tests", "", *paper_table(results), "",
-             f"![success and safety]({plot.relative_to(docs.parent).as_posix()})", ""]
+    lines = [
+        "# Results",
+        "",
+        f"Generated by `risknav reproduce --report-only --out {out_dir}` from the JSON files there; "
+        "do not edit by hand.",
+        "",
+        "Collisions end episodes and count as failures (the authors' tests let robots drive through "
+        "obstacles). Rates and scores carry 95% intervals (Wilson for rates). Arrival time is simulated "
+        "time (steps x 0.15 s) over successful episodes.",
+        "",
+        "## The paper's four 20-obstacle tests",
+        "",
+        *paper_table(results),
+        "",
+        f"![success and safety]({plot.relative_to(docs.parent).as_posix()})",
+        "",
+    ]
     paper = load_paper()
     if any(r["scenario"].endswith(("-slow", "-fast")) for r in results):
-        lines += ["## First version's 4/8/12-obstacle tests beside the paper", "",
-                  "Each cell: success % / arrival time s / ego score / social score. Our scores here are "
-                  "the in-range ones, the paper's normalisation; the paper's arrival times are Gazebo "
-                  "wall-clock and its successes did not stop at collisions.", "",
-                  *v1_table(results, paper), ""]
+        lines += [
+            "## First version's 4/8/12-obstacle tests beside the paper",
+            "",
+            "Each cell: success % / arrival time s / ego score / social score. Our scores here are "
+            "the in-range ones, the paper's normalisation; the paper's arrival times are Gazebo "
+            "wall-clock and its successes did not stop at collisions.",
+            "",
+            *v1_table(results, paper),
+            "",
+        ]
     if learning_curve is not None:
         curve = plot_learning_curve(learning_curve, img / "learning_curve.png")
         if curve is not None:
-            lines += ["## Learning curve", "", f"From `{learning_curve}`.", "",
-                      f"![learning curve]({curve.relative_to(docs.parent).as_posix()})", ""]
+            lines += [
+                "## Learning curve",
+                "",
+                f"From `{learning_curve}`.",
+                "",
+                f"![learning curve]({curve.relative_to(docs.parent).as_posix()})",
+                "",
+            ]
     docs.parent.mkdir(parents=True, exist_ok=True)
     docs.write_text("\n".join(lines))
     return docs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", nargs="+", default=["pretrained:k1", "baseline:cp-avoid"],
-                        help="policies to evaluate (default: pretrained:k1 baseline:cp-avoid)")
-    parser.add_argument("--suite", default="all", choices=["paper", "v1", "all"],
-                        help="paper: the four 20-obstacle tests; v1: 4/8/12 slow and fast; all: both")
+    parser.add_argument(
+        "--policy",
+        nargs="+",
+        default=["pretrained:k1", "baseline:cp-avoid"],
+        help="policies to evaluate (default: pretrained:k1 baseline:cp-avoid)",
+    )
+    parser.add_argument(
+        "--suite",
+        default="all",
+        choices=["paper", "v1", "all"],
+        help="paper: the four 20-obstacle tests; v1: 4/8/12 slow and fast; all: both",
+    )
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1_000_000, help="first evaluation seed (>= 1,000,000)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--perception", choices=["oracle", "lidar"], default=None,
-                        help="override each policy's own perception")
+    parser.add_argument(
+        "--perception",
+        choices=["oracle", "lidar"],
+        default=None,
+        help="override each policy's own perception",
+    )
     parser.add_argument("--out", default="runs/reproduce", help="folder for the per-run JSON files")
     parser.add_argument("--docs", default="docs/results.md", help="report to write")
     parser.add_argument("--learning-curve", default=None, help="validation.csv of the training run")
@@ -249,8 +312,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.report_only:
         if args.episodes < 1:
             raise ValueError("--episodes must be >= 1")
-        run_suite(args.policy, suite(args.suite), args.episodes, args.seed, out, args.workers,
-                  args.perception)
+        run_suite(
+            args.policy, suite(args.suite), args.episodes, args.seed, out, args.workers, args.perception
+        )
     report = write_report(out, Path(args.docs), Path(args.learning_curve) if args.learning_curve else None)
     print(f"report: {report}")
     return 0

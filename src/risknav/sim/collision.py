@@ -12,8 +12,14 @@ from risknav.types import FloatArray
 
 @numba.njit(cache=True)
 def swept_disc_hit(
-    r0x: float, r0y: float, r1x: float, r1y: float,
-    obs0: FloatArray, obs1: FloatArray, radii: FloatArray, robot_radius: float,
+    r0x: float,
+    r0y: float,
+    r1x: float,
+    r1y: float,
+    obs0: FloatArray,
+    obs1: FloatArray,
+    radii: FloatArray,
+    robot_radius: float,
 ) -> bool:
     """True if the robot disc touches any obstacle disc while both move linearly from 0 to 1.
 
@@ -56,7 +62,10 @@ def disc_segment_distance(px: float, py: float, segments: FloatArray) -> float:
 
 @numba.njit(cache=True)
 def slide_off_walls(
-    previous: FloatArray, positions: FloatArray, velocities: FloatArray, radii: FloatArray,
+    previous: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
     segments: FloatArray,
 ) -> None:
     """Keep discs on their side of every wall, in place: obstacles stop against walls and slide along.
@@ -113,8 +122,18 @@ def arena_segments(width_m: float, height_m: float) -> FloatArray:
 
 @numba.njit(cache=True)
 def advance(
-    x: float, y: float, th: float, v: float, w: float, h: float, substeps: int,
-    positions: FloatArray, desired: FloatArray, radii: FloatArray, walls: FloatArray, robot_radius: float,
+    x: float,
+    y: float,
+    th: float,
+    v: float,
+    w: float,
+    h: float,
+    substeps: int,
+    positions: FloatArray,
+    desired: FloatArray,
+    radii: FloatArray,
+    walls: FloatArray,
+    robot_radius: float,
 ) -> tuple[float, float, float, bool, FloatArray, FloatArray]:
     """One control period in ``substeps`` sub-steps of ``h`` seconds: the robot follows its exact arc,
     obstacles move at their desired velocity and slide on walls; every sub-step is checked swept.

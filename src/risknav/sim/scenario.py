@@ -76,15 +76,36 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------------------------- parsing
-_TOP_KEYS = {"name", "description", "time_limit_s", "arena", "walls", "robot", "goal", "jitter", "obstacles",
-             "crowd"}
+_TOP_KEYS = {
+    "name",
+    "description",
+    "time_limit_s",
+    "arena",
+    "walls",
+    "robot",
+    "goal",
+    "jitter",
+    "obstacles",
+    "crowd",
+}
 _ARENA_KEYS = {"width_m", "height_m"}
 _WALL_KEYS = {"start", "end"}
 _ROBOT_KEYS = {"start", "heading_rad", "random", "wall_margin_m"}
 _GOAL_KEYS = {"position", "random", "min_distance_m"}
 _JITTER_KEYS = {"position_m", "heading_rad"}
-_OBSTACLE_KEYS = {"position", "radius_m", "motion", "velocity", "speed_mps", "redraw_s", "distribution",
-                  "file", "pedestrian", "space_scale", "time_scale"}
+_OBSTACLE_KEYS = {
+    "position",
+    "radius_m",
+    "motion",
+    "velocity",
+    "speed_mps",
+    "redraw_s",
+    "distribution",
+    "file",
+    "pedestrian",
+    "space_scale",
+    "time_scale",
+}
 _CROWD_KEYS = {"count", "radius_m", "motion", "speed_mps", "redraw_s", "distribution", "clearance_m"}
 
 
@@ -95,8 +116,9 @@ class _Reader:
     def fail(self, key: str, message: str) -> ConfigError:
         return ConfigError(f"{self.source}: '{key}' {message}")
 
-    def table(self, data: Mapping[str, Any], key: str, allowed: set[str], required: bool = True
-              ) -> Mapping[str, Any]:
+    def table(
+        self, data: Mapping[str, Any], key: str, allowed: set[str], required: bool = True
+    ) -> Mapping[str, Any]:
         value = data.get(key)
         if value is None:
             if required:
@@ -112,8 +134,15 @@ class _Reader:
         if unknown:
             raise self.fail(f"{where}.{unknown[0]}" if where else unknown[0], "is not a known key")
 
-    def number(self, data: Mapping[str, Any], key: str, where: str, default: float | None = None,
-               lo: float = -math.inf, hi: float = math.inf) -> float:
+    def number(
+        self,
+        data: Mapping[str, Any],
+        key: str,
+        where: str,
+        default: float | None = None,
+        lo: float = -math.inf,
+        hi: float = math.inf,
+    ) -> float:
         value = data.get(key, default)
         full = f"{where}.{key}" if where else key
         if value is None:
@@ -124,15 +153,20 @@ class _Reader:
             raise self.fail(full, f"must lie in [{lo}, {hi}], got {value}")
         return float(value)
 
-    def point(self, data: Mapping[str, Any], key: str, where: str, default: Any = None
-              ) -> tuple[float, float]:
+    def point(
+        self, data: Mapping[str, Any], key: str, where: str, default: Any = None
+    ) -> tuple[float, float]:
         value = data.get(key, default)
         full = f"{where}.{key}"
         if value is None:
             raise self.fail(full, "is missing")
-        if (not isinstance(value, list | tuple) or len(value) != 2
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                           for v in value)):
+        if (
+            not isinstance(value, list | tuple)
+            or len(value) != 2
+            or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
+            )
+        ):
             raise self.fail(full, f"must be a pair of finite numbers, got {value!r}")
         return float(value[0]), float(value[1])
 
@@ -142,8 +176,9 @@ class _Reader:
             raise self.fail(f"{where}.{key}", f"must be true or false, got {value!r}")
         return value
 
-    def choice(self, data: Mapping[str, Any], key: str, where: str, default: str, options: tuple[str, ...]
-               ) -> str:
+    def choice(
+        self, data: Mapping[str, Any], key: str, where: str, default: str, options: tuple[str, ...]
+    ) -> str:
         value = data.get(key, default)
         full = f"{where}.{key}"
         if value in PLANNED_MOTIONS and key == "motion":
@@ -194,16 +229,22 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
     if random_robot != random_goal:
         raise r.fail("goal.random", "must equal robot.random (start and goal are drawn together)")
     if random_robot:
-        for key, table, where in (("start", robot, "robot"), ("heading_rad", robot, "robot"),
-                                  ("position", goal, "goal")):
+        for key, table, where in (
+            ("start", robot, "robot"),
+            ("heading_rad", robot, "robot"),
+            ("position", goal, "goal"),
+        ):
             if key in table:
                 raise r.fail(f"{where}.{key}", "cannot be given with random = true")
     elif "min_distance_m" in goal or "wall_margin_m" in robot:
-        raise r.fail("goal.min_distance_m" if "min_distance_m" in goal else "robot.wall_margin_m",
-                     "only applies with random = true")
+        raise r.fail(
+            "goal.min_distance_m" if "min_distance_m" in goal else "robot.wall_margin_m",
+            "only applies with random = true",
+        )
     start = r.point(robot, "start", "robot", default=(0.0, 0.0) if random_robot else None)
-    heading = r.number(robot, "heading_rad", "robot", default=0.0 if random_robot else None,
-                       lo=-2 * math.pi, hi=2 * math.pi)
+    heading = r.number(
+        robot, "heading_rad", "robot", default=0.0 if random_robot else None, lo=-2 * math.pi, hi=2 * math.pi
+    )
     goal_pos = r.point(goal, "position", "goal", default=(0.0, 0.0) if random_goal else None)
     min_sep = r.number(goal, "min_distance_m", "goal", default=1.5, lo=0.0, hi=1000.0)
     margin = r.number(robot, "wall_margin_m", "robot", default=0.3, lo=0.0, hi=min(half_w, half_h))
@@ -230,8 +271,11 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
         pos = r.point(o, "position", where)
         radius = r.number(o, "radius_m", where, default=0.0505, lo=0.005, hi=2.0)
         inside(pos, f"{where}.position", margin=radius)
-        applies = {"constant": ("velocity",), "random": ("speed_mps", "redraw_s", "distribution"),
-                   "static": ()}[motion]
+        applies = {
+            "constant": ("velocity",),
+            "random": ("speed_mps", "redraw_s", "distribution"),
+            "static": (),
+        }[motion]
         for key in ("velocity", "speed_mps", "redraw_s", "distribution"):
             if key in o and key not in applies:
                 raise r.fail(f"{where}.{key}", f'does not apply to motion = "{motion}"')
@@ -240,14 +284,18 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
             raise r.fail(f"{where}.velocity", "exceeds 5 m/s")
         for key in ("file", "pedestrian", "space_scale", "time_scale"):
             if key in o:
-                raise r.fail(f"{where}.{key}", "is only valid with motion = \"replay\"")
-        obstacles.append(ObstacleSpec(
-            position=pos, radius_m=radius, motion=motion,
-            velocity=velocity if motion == "constant" else (0.0, 0.0),
-            speed_mps=r.number(o, "speed_mps", where, default=0.0, lo=0.0, hi=5.0),
-            redraw_s=r.number(o, "redraw_s", where, default=12.0, lo=0.01, hi=1e6),
-            distribution=r.choice(o, "distribution", where, "axis", DISTRIBUTIONS),
-        ))
+                raise r.fail(f"{where}.{key}", 'is only valid with motion = "replay"')
+        obstacles.append(
+            ObstacleSpec(
+                position=pos,
+                radius_m=radius,
+                motion=motion,
+                velocity=velocity if motion == "constant" else (0.0, 0.0),
+                speed_mps=r.number(o, "speed_mps", where, default=0.0, lo=0.0, hi=5.0),
+                redraw_s=r.number(o, "redraw_s", where, default=12.0, lo=0.01, hi=1e6),
+                distribution=r.choice(o, "distribution", where, "axis", DISTRIBUTIONS),
+            )
+        )
 
     crowd = None
     crowd_raw = r.table(data, "crowd", _CROWD_KEYS, required=False)
@@ -265,11 +313,23 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
             clearance_m=r.number(crowd_raw, "clearance_m", "crowd", default=0.4, lo=0.0, hi=10.0),
         )
     return Scenario(
-        name=name, description=description, time_limit_s=time_limit, arena_width_m=width,
-        arena_height_m=height, walls=tuple(walls), robot_start=start, robot_heading_rad=heading,
-        goal=goal_pos, random_start_goal=random_robot, min_start_goal_m=min_sep, wall_margin_m=margin,
-        jitter_position_m=jitter_pos, jitter_heading_rad=jitter_head, obstacles=tuple(obstacles),
-        crowd=crowd, source=source,
+        name=name,
+        description=description,
+        time_limit_s=time_limit,
+        arena_width_m=width,
+        arena_height_m=height,
+        walls=tuple(walls),
+        robot_start=start,
+        robot_heading_rad=heading,
+        goal=goal_pos,
+        random_start_goal=random_robot,
+        min_start_goal_m=min_sep,
+        wall_margin_m=margin,
+        jitter_position_m=jitter_pos,
+        jitter_heading_rad=jitter_head,
+        obstacles=tuple(obstacles),
+        crowd=crowd,
+        source=source,
     )
 
 
@@ -307,32 +367,67 @@ def scenario_to_toml(s: Scenario) -> str:
     lines = [f"name = {_fmt(s.name)}"]
     if s.description:
         lines.append(f"description = {_fmt(s.description)}")
-    lines += [f"time_limit_s = {_fmt(s.time_limit_s)}", "", "[arena]",
-              f"width_m = {_fmt(s.arena_width_m)}", f"height_m = {_fmt(s.arena_height_m)}"]
+    lines += [
+        f"time_limit_s = {_fmt(s.time_limit_s)}",
+        "",
+        "[arena]",
+        f"width_m = {_fmt(s.arena_width_m)}",
+        f"height_m = {_fmt(s.arena_height_m)}",
+    ]
     for w in s.walls:
         lines += ["", "[[walls]]", f"start = {_fmt(w[:2])}", f"end = {_fmt(w[2:])}"]
     lines += ["", "[robot]"]
     if s.random_start_goal:
-        lines += ["random = true", f"wall_margin_m = {_fmt(s.wall_margin_m)}", "", "[goal]", "random = true",
-                  f"min_distance_m = {_fmt(s.min_start_goal_m)}"]
+        lines += [
+            "random = true",
+            f"wall_margin_m = {_fmt(s.wall_margin_m)}",
+            "",
+            "[goal]",
+            "random = true",
+            f"min_distance_m = {_fmt(s.min_start_goal_m)}",
+        ]
     else:
-        lines += [f"start = {_fmt(s.robot_start)}", f"heading_rad = {_fmt(s.robot_heading_rad)}", "",
-                  "[goal]", f"position = {_fmt(s.goal)}"]
+        lines += [
+            f"start = {_fmt(s.robot_start)}",
+            f"heading_rad = {_fmt(s.robot_heading_rad)}",
+            "",
+            "[goal]",
+            f"position = {_fmt(s.goal)}",
+        ]
     if s.jitter_position_m or s.jitter_heading_rad:
-        lines += ["", "[jitter]", f"position_m = {_fmt(s.jitter_position_m)}",
-                  f"heading_rad = {_fmt(s.jitter_heading_rad)}"]
+        lines += [
+            "",
+            "[jitter]",
+            f"position_m = {_fmt(s.jitter_position_m)}",
+            f"heading_rad = {_fmt(s.jitter_heading_rad)}",
+        ]
     if s.crowd is not None:
         c = s.crowd
-        lines += ["", "[crowd]", f"count = {c.count}", f"radius_m = {_fmt(c.radius_m)}",
-                  f"motion = {_fmt(c.motion)}", f"speed_mps = {_fmt(c.speed_mps)}",
-                  f"redraw_s = {_fmt(c.redraw_s)}", f"distribution = {_fmt(c.distribution)}",
-                  f"clearance_m = {_fmt(c.clearance_m)}"]
+        lines += [
+            "",
+            "[crowd]",
+            f"count = {c.count}",
+            f"radius_m = {_fmt(c.radius_m)}",
+            f"motion = {_fmt(c.motion)}",
+            f"speed_mps = {_fmt(c.speed_mps)}",
+            f"redraw_s = {_fmt(c.redraw_s)}",
+            f"distribution = {_fmt(c.distribution)}",
+            f"clearance_m = {_fmt(c.clearance_m)}",
+        ]
     for o in s.obstacles:
-        lines += ["", "[[obstacles]]", f"position = {_fmt(o.position)}", f"radius_m = {_fmt(o.radius_m)}",
-                  f"motion = {_fmt(o.motion)}"]
+        lines += [
+            "",
+            "[[obstacles]]",
+            f"position = {_fmt(o.position)}",
+            f"radius_m = {_fmt(o.radius_m)}",
+            f"motion = {_fmt(o.motion)}",
+        ]
         if o.motion == "constant":
             lines.append(f"velocity = {_fmt(o.velocity)}")
         elif o.motion == "random":
-            lines += [f"speed_mps = {_fmt(o.speed_mps)}", f"redraw_s = {_fmt(o.redraw_s)}",
-                      f"distribution = {_fmt(o.distribution)}"]
+            lines += [
+                f"speed_mps = {_fmt(o.speed_mps)}",
+                f"redraw_s = {_fmt(o.redraw_s)}",
+                f"distribution = {_fmt(o.distribution)}",
+            ]
     return "\n".join(lines) + "\n"

@@ -18,19 +18,95 @@ from risknav.sim.scenario import ObstacleSpec, RandomCrowdSpec, Scenario, load_s
 SCENARIO_DIR = Path(__file__).with_name("scenario_files")
 
 PAPER_OBSTACLES: tuple[tuple[float, float], ...] = (
-    (-1.60, -1.30), (-1.00, -1.50), (-0.27, -1.47), (-1.28, -0.75), (-0.66, -0.86),
-    (0.10, -0.81), (-1.63, 0.67), (-0.38, 0.45), (-1.46, 1.29), (-0.93, 0.76),
-    (-0.48, 1.28), (0.056, 0.73), (0.3102, -1.5074), (0.4228, 0.4157), (0.6762, 1.2130),
-    (-1.8063, -0.6884), (-2.0036, -1.5338), (-2.0173, 0.6970), (-2.0511, 1.5754), (0.5375, -0.8243),
+    (-1.60, -1.30),
+    (-1.00, -1.50),
+    (-0.27, -1.47),
+    (-1.28, -0.75),
+    (-0.66, -0.86),
+    (0.10, -0.81),
+    (-1.63, 0.67),
+    (-0.38, 0.45),
+    (-1.46, 1.29),
+    (-0.93, 0.76),
+    (-0.48, 1.28),
+    (0.056, 0.73),
+    (0.3102, -1.5074),
+    (0.4228, 0.4157),
+    (0.6762, 1.2130),
+    (-1.8063, -0.6884),
+    (-2.0036, -1.5338),
+    (-2.0173, 0.6970),
+    (-2.0511, 1.5754),
+    (0.5375, -0.8243),
 )
 # Sign patterns (sx, sy) per obstacle, SPEC 3.1.
 PAPER_SIGNS: dict[str, tuple[tuple[int, int], ...]] = {
-    "crossing": ((1, 1), (0, 1), (0, 1), (1, 1), (0, 1), (-1, 1), (0, -1), (-1, -1), (0, -1), (0, -1),
-                 (0, -1), (-1, -1), (0, 1), (-1, -1), (-1, -1), (1, 1), (1, 1), (1, -1), (1, -1), (0, 1)),
-    "towards": ((1, 1), (1, 1), (1, 1), (1, 1), (1, 0), (1, 1), (1, -1), (1, -1), (1, -1), (1, -1),
-                (1, -1), (1, -1), (1, 1), (1, -1), (1, -1), (1, 0), (1, 1), (1, 0), (1, -1), (1, 1)),
-    "ahead": ((0, 1), (-1, 1), (-1, 1), (0, 1), (-1, 0), (-1, 0), (0, -1), (-1, 0), (0, -1), (-1, -1),
-              (-1, -1), (-1, -1), (-1, 1), (-1, 0), (-1, 0), (1, 1), (1, 1), (1, -1), (1, -1), (-1, 1)),
+    "crossing": (
+        (1, 1),
+        (0, 1),
+        (0, 1),
+        (1, 1),
+        (0, 1),
+        (-1, 1),
+        (0, -1),
+        (-1, -1),
+        (0, -1),
+        (0, -1),
+        (0, -1),
+        (-1, -1),
+        (0, 1),
+        (-1, -1),
+        (-1, -1),
+        (1, 1),
+        (1, 1),
+        (1, -1),
+        (1, -1),
+        (0, 1),
+    ),
+    "towards": (
+        (1, 1),
+        (1, 1),
+        (1, 1),
+        (1, 1),
+        (1, 0),
+        (1, 1),
+        (1, -1),
+        (1, -1),
+        (1, -1),
+        (1, -1),
+        (1, -1),
+        (1, -1),
+        (1, 1),
+        (1, -1),
+        (1, -1),
+        (1, 0),
+        (1, 1),
+        (1, 0),
+        (1, -1),
+        (1, 1),
+    ),
+    "ahead": (
+        (0, 1),
+        (-1, 1),
+        (-1, 1),
+        (0, 1),
+        (-1, 0),
+        (-1, 0),
+        (0, -1),
+        (-1, 0),
+        (0, -1),
+        (-1, -1),
+        (-1, -1),
+        (-1, -1),
+        (-1, 1),
+        (-1, 0),
+        (-1, 0),
+        (1, 1),
+        (1, 1),
+        (1, -1),
+        (1, -1),
+        (-1, 1),
+    ),
 }
 SUBSETS: dict[int, tuple[int, ...]] = {
     4: (4, 5, 9, 11),
@@ -45,36 +121,61 @@ TEST_ARENA_M = 4.8
 TRAIN_ARENA_M = 2.8
 
 
-def paper_test(behaviour: str, n: int, speed_mps: float, redraw_s: float, name: str, description: str
-               ) -> Scenario:
+def paper_test(
+    behaviour: str, n: int, speed_mps: float, redraw_s: float, name: str, description: str
+) -> Scenario:
     obstacles = []
     for idx in SUBSETS[n]:
         pos = PAPER_OBSTACLES[idx - 1]
         if behaviour == "random":
-            obstacles.append(ObstacleSpec(position=pos, motion="random", speed_mps=speed_mps,
-                                          redraw_s=redraw_s, distribution="axis"))
+            obstacles.append(
+                ObstacleSpec(
+                    position=pos, motion="random", speed_mps=speed_mps, redraw_s=redraw_s, distribution="axis"
+                )
+            )
         else:
             sx, sy = PAPER_SIGNS[behaviour][idx - 1]
-            obstacles.append(ObstacleSpec(position=pos, motion="constant",
-                                          velocity=(speed_mps * sx, speed_mps * sy)))
+            obstacles.append(
+                ObstacleSpec(position=pos, motion="constant", velocity=(speed_mps * sx, speed_mps * sy))
+            )
     return Scenario(
-        name=name, description=description, time_limit_s=150.0, arena_width_m=TEST_ARENA_M,
-        arena_height_m=TEST_ARENA_M, robot_start=(1.0, 0.0), robot_heading_rad=math.pi, goal=(-2.0, 2.0),
-        jitter_position_m=0.1, jitter_heading_rad=0.1, obstacles=tuple(obstacles),
+        name=name,
+        description=description,
+        time_limit_s=150.0,
+        arena_width_m=TEST_ARENA_M,
+        arena_height_m=TEST_ARENA_M,
+        robot_start=(1.0, 0.0),
+        robot_heading_rad=math.pi,
+        goal=(-2.0, 2.0),
+        jitter_position_m=0.1,
+        jitter_heading_rad=0.1,
+        obstacles=tuple(obstacles),
     )
 
 
-def train_scenario(name: str, description: str, *, random_start_goal: bool, distribution: str,
-                   count: int = 14, speed_mps: float = 0.2) -> Scenario:
+def train_scenario(
+    name: str,
+    description: str,
+    *,
+    random_start_goal: bool,
+    distribution: str,
+    count: int = 14,
+    speed_mps: float = 0.2,
+) -> Scenario:
     return Scenario(
-        name=name, description=description, time_limit_s=60.0, arena_width_m=TRAIN_ARENA_M,
+        name=name,
+        description=description,
+        time_limit_s=60.0,
+        arena_width_m=TRAIN_ARENA_M,
         arena_height_m=TRAIN_ARENA_M,
         robot_start=(0.0, 0.0) if random_start_goal else (1.0, -1.0),
         robot_heading_rad=0.0 if random_start_goal else math.pi,
         goal=(0.0, 0.0) if random_start_goal else (-1.0, 1.0),
-        random_start_goal=random_start_goal, min_start_goal_m=1.5,
+        random_start_goal=random_start_goal,
+        min_start_goal_m=1.5,
         crowd=RandomCrowdSpec(count=count, speed_mps=speed_mps, redraw_s=1.4, distribution=distribution)
-        if count else None,
+        if count
+        else None,
     )
 
 
@@ -83,26 +184,48 @@ def build_registered() -> dict[str, Scenario]:
     out: dict[str, Scenario] = {}
     for b in BEHAVIOURS:
         redraw = 12.0
-        out[f"{b}-20"] = paper_test(b, 20, 0.04, redraw, f"{b}-20",
-                                    f"Paper test suite: {b} crowd, 20 obstacles at 0.04 m/s (SPEC 3.1)")
+        out[f"{b}-20"] = paper_test(
+            b,
+            20,
+            0.04,
+            redraw,
+            f"{b}-20",
+            f"Paper test suite: {b} crowd, 20 obstacles at 0.04 m/s (SPEC 3.1)",
+        )
     for n in (4, 8, 12):
         for b in BEHAVIOURS:
             for label, s in SPEEDS.items():
                 name = f"{b}-{n}-{label}"
-                out[name] = paper_test(b, n, s, 2.4, name,
-                                       f"Paper v1: {b} crowd, {n} obstacles at {s} m/s (SPEC 3.2)")
+                out[name] = paper_test(
+                    b, n, s, 2.4, name, f"Paper v1: {b} crowd, {n} obstacles at {s} m/s (SPEC 3.2)"
+                )
     out["train"] = train_scenario(
-        "train", "Training crowd: 14 obstacles, random direction, speed U(0, 0.2) m/s redrawn every 1.4 s; "
-        "random start and goal >= 1.5 m apart (SPEC 3.4)", random_start_goal=True, distribution="polar")
+        "train",
+        "Training crowd: 14 obstacles, random direction, speed U(0, 0.2) m/s redrawn every 1.4 s; "
+        "random start and goal >= 1.5 m apart (SPEC 3.4)",
+        random_start_goal=True,
+        distribution="polar",
+    )
     out["paper-train"] = train_scenario(
-        "paper-train", "The paper's training crowd with its fixed start (1, -1) and goal (-1, 1) (SPEC 3.4)",
-        random_start_goal=False, distribution="polar")
+        "paper-train",
+        "The paper's training crowd with its fixed start (1, -1) and goal (-1, 1) (SPEC 3.4)",
+        random_start_goal=False,
+        distribution="polar",
+    )
     out["train-fast"] = train_scenario(
-        "train-fast", "Like train, but each velocity axis drawn from U(-0.2, 0.2) m/s as the authors' code "
-        "did (up to 0.28 m/s, faster than the robot)", random_start_goal=True, distribution="axis")
+        "train-fast",
+        "Like train, but each velocity axis drawn from U(-0.2, 0.2) m/s as the authors' code "
+        "did (up to 0.28 m/s, faster than the robot)",
+        random_start_goal=True,
+        distribution="axis",
+    )
     out["empty"] = train_scenario(
-        "empty", "The training arena with no obstacles and random start and goal (sanity checks)",
-        random_start_goal=True, distribution="polar", count=0)
+        "empty",
+        "The training arena with no obstacles and random start and goal (sanity checks)",
+        random_start_goal=True,
+        distribution="polar",
+        count=0,
+    )
     return out
 
 

@@ -14,21 +14,29 @@ from risknav.sim.lidar import apply_noise, beam_angles, cast_rays
 from risknav.sim.scenario import Scenario
 from risknav.types import EgoState, FloatArray, Pose2D, Scan
 
-_MODE = {("constant", "axis"): 0, ("constant", "polar"): 0, ("static", "axis"): 0, ("static", "polar"): 0,
-         ("random", "axis"): 1, ("random", "polar"): 2}
+_MODE = {
+    ("constant", "axis"): 0,
+    ("constant", "polar"): 0,
+    ("static", "axis"): 0,
+    ("static", "polar"): 0,
+    ("random", "axis"): 1,
+    ("random", "polar"): 2,
+}
 
 
 class World:
     """Ground-truth state of one episode. Build with :meth:`spawn`; advance with :meth:`step`."""
 
-    def __init__(self, scenario: Scenario, robot: RobotConfig | None = None,
-                 lidar: LidarConfig | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, robot: RobotConfig | None = None, lidar: LidarConfig | None = None
+    ) -> None:
         self.scenario = scenario
         self.robot_cfg = robot or RobotConfig()
         self.lidar_cfg = lidar or LidarConfig()
         extra = np.array(scenario.walls, dtype=np.float64).reshape(-1, 4)
         self.walls = np.ascontiguousarray(
-            np.vstack([arena_segments(scenario.arena_width_m, scenario.arena_height_m), extra]))
+            np.vstack([arena_segments(scenario.arena_width_m, scenario.arena_height_m), extra])
+        )
         self.beam_angles = beam_angles(self.lidar_cfg.n_beams)
         self.time_s = 0.0
         self.robot_pose = Pose2D(0.0, 0.0, 0.0)
@@ -82,8 +90,13 @@ class World:
         self.obstacle_radii = np.ascontiguousarray(radii)
         self.crowd = ScriptedCrowd(base, mode, speed, redraw)
         self.obstacle_velocities = self.crowd.reset(rng).copy()
-        slide_off_walls(self.obstacle_positions.copy(), self.obstacle_positions, self.obstacle_velocities,
-                        self.obstacle_radii, self.walls)
+        slide_off_walls(
+            self.obstacle_positions.copy(),
+            self.obstacle_positions,
+            self.obstacle_velocities,
+            self.obstacle_radii,
+            self.walls,
+        )
         self._circles = np.ascontiguousarray(np.column_stack([self.obstacle_positions, self.obstacle_radii]))
 
     def _draw_start_goal(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray, float]:
@@ -93,16 +106,20 @@ class World:
         for _ in range(1000):
             start = rng.uniform((-hw, -hh), (hw, hh))
             goal = rng.uniform((-hw, -hh), (hw, hh))
-            if (np.hypot(*(goal - start)) >= s.min_start_goal_m
-                    and self._clear_of_walls(start) and self._clear_of_walls(goal)):
+            if (
+                np.hypot(*(goal - start)) >= s.min_start_goal_m
+                and self._clear_of_walls(start)
+                and self._clear_of_walls(goal)
+            ):
                 return start, goal, float(rng.uniform(-math.pi, math.pi))
         raise RuntimeError(f"scenario {s.name}: could not place start and goal")
 
     def _clear_of_walls(self, p: FloatArray) -> bool:
         return bool(disc_segment_distance(float(p[0]), float(p[1]), self.walls) > self.scenario.wall_margin_m)
 
-    def _draw_crowd_positions(self, rng: np.random.Generator, count: int, radius: float, clearance: float
-                              ) -> FloatArray:
+    def _draw_crowd_positions(
+        self, rng: np.random.Generator, count: int, radius: float, clearance: float
+    ) -> FloatArray:
         s = self.scenario
         hw, hh = s.arena_width_m / 2 - radius, s.arena_height_m / 2 - radius
         start, goal = self.robot_pose.position, self.goal
@@ -110,8 +127,10 @@ class World:
         for i in range(count):
             for _ in range(1000):
                 p = rng.uniform((-hw, -hh), (hw, hh))
-                if (np.hypot(*(p - start)) > clearance + radius + self.robot_cfg.radius_m
-                        and np.hypot(*(p - goal)) > clearance + radius):
+                if (
+                    np.hypot(*(p - start)) > clearance + radius + self.robot_cfg.radius_m
+                    and np.hypot(*(p - goal)) > clearance + radius
+                ):
                     break
             out[i] = p
         return out
@@ -123,8 +142,19 @@ class World:
         p = self.robot_pose
         desired = self.crowd.update(self.time_s, self._rng)
         x, y, th, collided, pos, vel = advance(
-            p.x, p.y, p.theta, v_mps, w_radps, cfg.dt_s / cfg.substeps, cfg.substeps,
-            self.obstacle_positions, desired, self.obstacle_radii, self.walls, cfg.radius_m)
+            p.x,
+            p.y,
+            p.theta,
+            v_mps,
+            w_radps,
+            cfg.dt_s / cfg.substeps,
+            cfg.substeps,
+            self.obstacle_positions,
+            desired,
+            self.obstacle_radii,
+            self.walls,
+            cfg.radius_m,
+        )
         self.obstacle_velocities = vel
         self.obstacle_positions = pos
         self.robot_pose = Pose2D(x, y, th)
@@ -141,12 +171,19 @@ class World:
         ranges = cast_rays(p.x, p.y, p.theta, self.beam_angles, self.walls, self._circles, lc.range_max_m)
         if lc.noise_std_m > 0 or lc.dropout > 0:
             ranges = apply_noise(ranges, self._rng, lc.noise_std_m, lc.dropout, lc.range_max_m)
-        return Scan(ranges_m=ranges, angle_min_rad=0.0, angle_increment_rad=2 * math.pi / lc.n_beams,
-                    range_min_m=lc.range_min_m, range_max_m=lc.range_max_m, stamp_s=self.time_s)
+        return Scan(
+            ranges_m=ranges,
+            angle_min_rad=0.0,
+            angle_increment_rad=2 * math.pi / lc.n_beams,
+            range_min_m=lc.range_min_m,
+            range_max_m=lc.range_max_m,
+            stamp_s=self.time_s,
+        )
 
     def ego_state(self) -> EgoState:
-        return EgoState(pose=self.robot_pose, v_mps=self.robot_v, w_radps=self.robot_w,
-                        radius_m=self.robot_cfg.radius_m)
+        return EgoState(
+            pose=self.robot_pose, v_mps=self.robot_v, w_radps=self.robot_w, radius_m=self.robot_cfg.radius_m
+        )
 
     def robot_velocity_world(self) -> FloatArray:
         th = self.robot_pose.theta
