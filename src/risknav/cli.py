@@ -154,21 +154,21 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_perception(args: argparse.Namespace) -> int:
-    import inspect
+    from risknav.evaluation.perception_bench import run_perception_benchmark
 
-    try:
-        from risknav.evaluation.perception_bench import run_perception_benchmark
-    except ImportError as exc:
-        raise UsageError(f"bench perception is not available: {exc}") from None
     _check_output(args.json)
-    wanted = {"episodes": args.episodes, "seed": args.seed, "progress": not args.no_progress}
-    params = inspect.signature(run_perception_benchmark).parameters
-    kwargs = {k: v for k, v in wanted.items() if k in params and v is not None}
-    result = run_perception_benchmark(args.scenario, **kwargs)
-    data = result if isinstance(result, dict) else getattr(result, "__dict__", {"result": str(result)})
+    results = []
+    for scenario in args.scenario:
+        for noise, dropout in (
+            ((0.0, 0.0), (args.noise_std_m, args.dropout)) if args.with_noise else ((0.0, 0.0),)
+        ):
+            result = run_perception_benchmark(
+                scenario, episodes=args.episodes, seed=args.seed, noise_std_m=noise, dropout=dropout
+            )
+            results.append(result)
+            print(json.dumps(_clean_json(result)))
     if args.json:
-        write_json(args.json, data)
-    print(json.dumps(_clean_json(data), indent=2))
+        write_json(args.json, results[0] if len(results) == 1 else results)
     return 0
 
 
@@ -287,11 +287,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="scan perception accuracy against ground truth",
         description="Accuracy of the scan perception (SPEC 4) on a scenario.",
     )
-    p.add_argument("--scenario", required=True, help="scenario name or .toml file")
-    p.add_argument("--episodes", type=_positive, default=None)
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--json", metavar="FILE", help="write the figures here")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--scenario", required=True, nargs="+", help="scenario names or .toml files")
+    p.add_argument("--episodes", type=_positive, default=5)
+    p.add_argument("--seed", type=int, default=10_000)
+    p.add_argument("--with-noise", action="store_true", help="also run with range noise and beam dropout")
+    p.add_argument("--noise-std-m", type=float, default=0.01, help="range noise sigma (default 0.01)")
+    p.add_argument("--dropout", type=float, default=0.05, help="beam dropout fraction (default 0.05)")
+    p.add_argument("--json", metavar="FILE", help="write the figures here (a list for several runs)")
     p.set_defaults(func=cmd_bench_perception)
 
     train = sub.add_parser("train", help="train a TD3 policy", description="Train a TD3 policy.")

@@ -1,0 +1,32 @@
+"""Evaluation speed (SPEC 11): the four 20-obstacle tests x 100 episodes on 2 workers.
+
+Writes benchmarks/results/evaluate.json with the wall time beside the per-scenario results.
+"""
+
+import json
+import sys
+import time
+
+from risknav.cli import main
+
+POLICY = sys.argv[1] if len(sys.argv) > 1 else "pretrained:k1"
+
+if __name__ == "__main__":
+    out = "benchmarks/results/evaluate_runs.json"
+    t0 = time.perf_counter()
+    code = main(
+        ["evaluate", "--policy", POLICY, "--scenario", "crossing-20", "towards-20", "ahead-20", "random-20"]
+        + ["--episodes", "100", "--workers", "2", "--no-progress", "--json", out]
+    )
+    wall = time.perf_counter() - t0
+    summary = {
+        "policy": POLICY,
+        "episodes_per_test": 100,
+        "workers": 2,
+        "wall_time_s": round(wall, 1),
+        "target_s": 120,
+    }
+    with open("benchmarks/results/evaluate.json", "w") as f:
+        json.dump(summary, f, indent=1)
+    print(json.dumps(summary))
+    raise SystemExit(code)
