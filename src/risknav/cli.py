@@ -302,10 +302,17 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="the paper's tables end to end",
         description="Reproduce the paper's tables end to end.",
     )
+    select = sub.add_parser(
+        "select",
+        help="pick a training run's best checkpoint on validation episodes",
+        description="Re-score a run's checkpoints on held-out validation seeds and keep the best.",
+    )
     if command == "train":
         _lazy(train, "risknav.agents.train_cli", "add_train_arguments", "run_train")
     elif command == "reproduce":
         _lazy(reproduce, "risknav.evaluation.reproduce", "add_arguments", "run")
+    elif command == "select":
+        _lazy(select, "risknav.evaluation.select", "add_arguments", "run")
     return parser
 
 

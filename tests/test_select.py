@@ -1,0 +1,45 @@
+"""Checkpoint selection on validation seeds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from risknav.agents.policy import ObservationSpec
+from risknav.agents.td3 import save_policy_file
+from risknav.cli import main
+from risknav.evaluation.select import checkpoints
+
+
+def _policy(path: Path, forward_bias: float) -> None:
+    # a constant-action policy: zero weights, the bias sets the action (tanh of it)
+    weights = [(np.zeros((4, 47)), np.zeros(4)), (np.zeros((2, 4)), np.array([forward_bias, 0.0]))]
+    save_policy_file(path, weights, ObservationSpec(scan_sectors=36, perception="oracle"), {})
+
+
+def test_select_ranks_checkpoints_and_copies_the_best(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"config": {"scenario": "empty"}}))
+    _policy(run / "checkpoints" / "policy_1000.npz", -5.0)  # stands still: times out, never collides
+    _policy(run / "checkpoints" / "policy_2000.npz", 5.0)  # drives straight: collides
+    (run / "checkpoints" / "policy_junk.npz").write_text("ignored: not a step count")
+    assert [p.name for p in checkpoints(run)] == ["policy_1000.npz", "policy_2000.npz"]
+    assert [p.name for p in checkpoints(run, min_steps=1500)] == ["policy_2000.npz"]
+    code = main(["select", str(run), "--episodes", "1", "--workers", "1"])
+    assert code == 0
+    summary = json.loads((run / "selection.json").read_text())
+    assert len(summary["candidates"]) == 2
+    # both succeed nowhere on the tests; the one that never collides wins the tie-break
+    assert summary["selected"] == "policy_1000.npz"
+    assert (run / "selected.npz").read_bytes() == (run / "checkpoints" / "policy_1000.npz").read_bytes()
+
+
+def test_select_without_checkpoints_is_a_one_line_error(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "run.json").write_text(json.dumps({"config": {"scenario": "train"}}))
+    assert main(["select", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no checkpoints" in err[0]
