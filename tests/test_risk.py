@@ -333,3 +333,22 @@ def test_nearest_k_indices() -> None:
     np.testing.assert_array_equal(nearest_k_indices(np.array([0.2, 0.2, 0.1]), 3), [2, 0, 1])
     with pytest.raises(ValueError):
         nearest_k_indices(dist, -2)
+
+
+def test_ground_truth_risk_matches_the_full_kernel() -> None:
+    from risknav.risk.probability import cp_kernel, ground_truth_risk
+
+    rng = np.random.default_rng(7)
+    pos, vel = rng.uniform(-1, 1, (25, 2)), rng.uniform(-0.3, 0.3, (25, 2))
+    radii = rng.uniform(0.03, 0.1, 25)
+    robot_pos, robot_vel = np.array([0.1, -0.2]), np.array([0.15, 0.05])
+    _, p_ttc, _, _, dist = cp_kernel(robot_pos, robot_vel, pos, vel, radii, 0.105, 0.5, 0.15, 0.105, 0.6)
+    clearance, max_p_ttc = ground_truth_risk(0.1, -0.2, 0.15, 0.05, pos, vel, radii, 0.105, 0.15)
+    assert clearance == pytest.approx(dist.min())
+    assert max_p_ttc == pytest.approx(p_ttc.max())
+    assert ground_truth_risk(
+        0.0, 0.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), 0.1, 0.15
+    ) == (
+        np.inf,
+        0.0,
+    )

@@ -30,7 +30,7 @@ from risknav.config import ConfigError, LidarConfig, ObservationConfig, RewardCo
 from risknav.env.observation import ObservationBuilder, TopK
 from risknav.env.oracle import OraclePerception
 from risknav.env.reward import REWARD_PRESETS, PaperReward
-from risknav.risk.probability import cp_kernel
+from risknav.risk.probability import ground_truth_risk
 from risknav.sim.scenario import Scenario
 from risknav.sim.scenarios import get_scenario
 from risknav.sim.world import World
@@ -211,23 +211,18 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _ground_truth_info(self) -> dict[str, Any]:
         w = self.world
         lc = self.lidar_cfg
-        if w.obstacle_positions.shape[0]:
-            _, p_ttc, _, _, dist = cp_kernel(
-                w.robot_pose.position,
-                w.robot_velocity_world(),
-                w.obstacle_positions,
-                w.obstacle_velocities,
-                w.obstacle_radii,
-                self.robot_cfg.radius_m,
-                0.5,
-                self.robot_cfg.dt_s,
-                lc.range_min_m,
-                lc.range_max_m,
-            )
-            clearance = float(dist.min())
-            max_p_ttc = float(p_ttc.max())
-        else:
-            clearance, max_p_ttc = math.inf, 0.0
+        th = w.robot_pose.theta
+        clearance, max_p_ttc = ground_truth_risk(
+            w.robot_pose.x,
+            w.robot_pose.y,
+            w.robot_v * math.cos(th),
+            w.robot_v * math.sin(th),
+            w.obstacle_positions,
+            w.obstacle_velocities,
+            w.obstacle_radii,
+            self.robot_cfg.radius_m,
+            self.robot_cfg.dt_s,
+        )
         return {
             "min_clearance_m": clearance,
             "ego_violation": clearance < self.ego_radius_m,

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from risknav.config import LidarConfig, ObservationConfig, RobotConfig
 from risknav.risk.probability import cp_kernel
-from risknav.risk.topk import nearest_k_indices, top_k_indices
+from risknav.risk.topk import rank_kernel
 from risknav.types import EgoState, FloatArray, Scan, TrackSet
 
 SLOT_SIZE = 6
@@ -48,6 +48,56 @@ def _clean(ranges: FloatArray, lo: float, hi: float) -> FloatArray:
             r = hi
         out[i] = min(hi, max(lo, r))
     return out
+
+
+@numba.njit(cache=True)
+def _scan_into(out: FloatArray, ranges: FloatArray, lo: float, hi: float, sectors: int) -> None:
+    """Clean, min-pool and scale ranges into ``out[:sectors]`` in one pass."""
+    per = ranges.shape[0] // sectors
+    for s in range(sectors):
+        m = hi
+        for j in range(s * per, (s + 1) * per):
+            r = ranges[j]
+            if not (r > 0.0) or not math.isfinite(r):
+                r = hi
+            m = min(m, r)
+        out[s] = max(lo, m) / hi
+
+
+@numba.njit(cache=True)
+def _slots_into(
+    out: FloatArray,
+    offset: int,
+    idx: NDArray[np.int64],
+    positions: FloatArray,
+    velocities: FloatArray,
+    cp: FloatArray,
+    x: float,
+    y: float,
+    theta: float,
+    vx: float,
+    vy: float,
+    pos_scale: float,
+    vel_scale: float,
+    clip: float,
+) -> None:
+    """Write each chosen obstacle's slot (robot-frame relative position and velocity, CP, valid)."""
+    c, sn = math.cos(theta), math.sin(theta)
+    vals = np.empty(4)
+    for m in range(idx.shape[0]):
+        i = idx[m]
+        rx, ry = positions[i, 0] - x, positions[i, 1] - y
+        ux, uy = velocities[i, 0] - vx, velocities[i, 1] - vy
+        vals[0] = (c * rx + sn * ry) / pos_scale
+        vals[1] = (-sn * rx + c * ry) / pos_scale
+        vals[2] = (c * ux + sn * uy) / vel_scale
+        vals[3] = (-sn * ux + c * uy) / vel_scale
+        base = offset + 6 * m
+        for j in range(4):
+            v = vals[j]
+            out[base + j] = 0.0 if math.isnan(v) else min(clip, max(-clip, v))
+        out[base + 4] = 0.0 if math.isnan(cp[i]) else cp[i]
+        out[base + 5] = 1.0
 
 
 def clean_ranges(ranges_m: FloatArray, range_min_m: float, range_max_m: float) -> FloatArray:
@@ -102,14 +152,17 @@ class ObservationBuilder:
         hi[s + 5 :] = np.tile(np.array([SLOT_CLIP] * 4 + [1.0, 1.0], np.float32), self.cfg.k)
         return lo, hi
 
-    def scan_part(self, scan: Scan) -> FloatArray:
+    def _ranges(self, scan: Scan) -> FloatArray:
         ranges = scan.ranges_m
         if ranges.shape[0] != self.lidar.n_beams or scan.angle_min_rad != 0.0:
             ranges = resample_ranges(ranges, scan.angle_min_rad, scan.angle_increment_rad, self.lidar.n_beams)
-        r = clean_ranges(ranges, self.lidar.range_min_m, self.lidar.range_max_m) / self.lidar.range_max_m
-        if self.n_scan != r.shape[0]:
-            r = r.reshape(self.n_scan, -1).min(axis=1)
-        return r
+        return np.ascontiguousarray(ranges, dtype=np.float64)
+
+    def scan_part(self, scan: Scan) -> FloatArray:
+        """The ``o_l`` slice: clipped, min-pooled ranges over ``l_max``."""
+        out = np.empty(self.n_scan)
+        _scan_into(out, self._ranges(scan), self.lidar.range_min_m, self.lidar.range_max_m, self.n_scan)
+        return out
 
     def risk(self, ego: EgoState, tracks: TrackSet) -> tuple[FloatArray, FloatArray]:
         """CP and surface distance of every track (CP zero in ``cp="none"`` mode)."""
@@ -133,38 +186,41 @@ class ObservationBuilder:
     def build(
         self, scan: Scan, ego: EgoState, goal_world: FloatArray, tracks: TrackSet
     ) -> tuple[NDArray[np.float32], TopK]:
-        out = np.zeros(self.size, np.float32)
+        buf = np.zeros(self.size)
         s = self.n_scan
-        out[:s] = self.scan_part(scan)
+        _scan_into(buf, self._ranges(scan), self.lidar.range_min_m, self.lidar.range_max_m, s)
         p = ego.pose
         dx, dy = goal_world[0] - p.x, goal_world[1] - p.y
         c, sn = math.cos(p.theta), math.sin(p.theta)
-        gx, gy = c * dx + sn * dy, -sn * dx + c * dy
-        bearing = math.atan2(gy, gx)
-        out[s] = min(1.0, math.hypot(dx, dy) / self.cfg.goal_distance_scale_m)
-        out[s + 1] = math.sin(bearing)
-        out[s + 2] = math.cos(bearing)
-        out[s + 3] = min(1.0, max(0.0, ego.v_mps / self.robot.max_v_mps))
-        out[s + 4] = min(1.0, max(-1.0, ego.w_radps / self.robot.max_w_radps))
+        bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
+        buf[s] = min(1.0, math.hypot(dx, dy) / self.cfg.goal_distance_scale_m)
+        buf[s + 1] = math.sin(bearing)
+        buf[s + 2] = math.cos(bearing)
+        buf[s + 3] = min(1.0, max(0.0, ego.v_mps / self.robot.max_v_mps))
+        buf[s + 4] = min(1.0, max(-1.0, ego.w_radps / self.robot.max_w_radps))
         k = self.cfg.k
         if len(tracks) == 0:
-            return out, TopK(np.zeros(0, np.intp), np.zeros(0), np.zeros(0))
+            return buf.astype(np.float32), TopK(np.zeros(0, np.intp), np.zeros(0), np.zeros(0))
         cp, dist = self.risk(ego, tracks)
         if k == 0:
-            return out, TopK(np.zeros(0, np.intp), np.zeros(0), cp)
-        idx = nearest_k_indices(dist, k) if self.cfg.cp == "none" else top_k_indices(cp, dist, k)
-        rel = tracks.positions_world[idx] - p.position
-        relv = tracks.velocities_world[idx] - ego.velocity_world
-        m = idx.shape[0]
-        slots = np.empty((m, SLOT_SIZE))
-        slots[:, 0] = (c * rel[:, 0] + sn * rel[:, 1]) / self.lidar.range_max_m
-        slots[:, 1] = (-sn * rel[:, 0] + c * rel[:, 1]) / self.lidar.range_max_m
-        vs = self.cfg.obstacle_velocity_scale_mps
-        slots[:, 2] = (c * relv[:, 0] + sn * relv[:, 1]) / vs
-        slots[:, 3] = (-sn * relv[:, 0] + c * relv[:, 1]) / vs
-        slots[:, 4] = cp[idx]
-        slots[:, 5] = 1.0
-        np.clip(slots[:, :4], -SLOT_CLIP, SLOT_CLIP, out=slots[:, :4])
-        np.nan_to_num(slots, copy=False, nan=0.0, posinf=SLOT_CLIP, neginf=-SLOT_CLIP)
-        out[s + 5 : s + 5 + SLOT_SIZE * m] = slots.ravel()
+            return buf.astype(np.float32), TopK(np.zeros(0, np.intp), np.zeros(0), cp)
+        idx = rank_kernel(cp, dist, k, self.cfg.cp == "none")
+        v = ego.velocity_world
+        _slots_into(
+            buf,
+            s + 5,
+            idx,
+            tracks.positions_world,
+            tracks.velocities_world,
+            cp,
+            p.x,
+            p.y,
+            p.theta,
+            float(v[0]),
+            float(v[1]),
+            self.lidar.range_max_m,
+            self.cfg.obstacle_velocity_scale_mps,
+            SLOT_CLIP,
+        )
+        out = buf.astype(np.float32)
         return out, TopK(idx, cp[idx], cp)

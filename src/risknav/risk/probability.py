@@ -119,3 +119,31 @@ def collision_probability(
         raise ValueError("need dt > 0 and l_max > l_min >= 0")
     cp, p_ttc, p_dto, ttc, _ = cp_kernel(rp, rv, op, ov, radius, robot_radius, alpha, dt, l_min, l_max)
     return CollisionProbability(cp=cp, p_ttc=p_ttc, p_dto=p_dto, ttc=ttc)
+
+
+@numba.njit(cache=True)
+def ground_truth_risk(
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+    obstacle_pos: FloatArray,
+    obstacle_vel: FloatArray,
+    obstacle_radius: FloatArray,
+    robot_radius: float,
+    dt: float,
+) -> tuple[float, float]:
+    """The smallest obstacle-surface distance to the robot centre and the largest ``P_ttc`` (the
+    ego- and social-safety inputs of the metrics), without allocating per-obstacle arrays."""
+    clearance = math.inf
+    max_p_ttc = 0.0
+    for i in range(obstacle_pos.shape[0]):
+        px = obstacle_pos[i, 0] - x
+        py = obstacle_pos[i, 1] - y
+        clearance = min(clearance, math.sqrt(px * px + py * py) - obstacle_radius[i])
+        t = ttc_kernel(
+            px, py, vx - obstacle_vel[i, 0], vy - obstacle_vel[i, 1], robot_radius + obstacle_radius[i]
+        )
+        if not math.isinf(t):
+            max_p_ttc = max(max_p_ttc, 1.0 if t <= 0.0 else min(1.0, dt / t))
+    return clearance, max_p_ttc
