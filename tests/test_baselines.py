@@ -29,12 +29,12 @@ def _obs(
 def test_registry_and_names() -> None:
     assert set(BASELINES) == {"go-to-goal", "cp-avoid"}
     assert make_baseline("go-to-goal").name == "baseline:go-to-goal"
-    p = make_baseline("cp-avoid?k=8&scan_sectors=90&perception=lidar")
-    assert p.name == "baseline:cp-avoid?k=8&scan_sectors=90&perception=lidar"
-    assert (p.observation.k, p.observation.scan_sectors, p.observation.perception) == (8, 90, "lidar")
+    p = make_baseline("cp-avoid?k=8&scan_sectors=90&perception=oracle")
+    assert p.name == "baseline:cp-avoid?k=8&scan_sectors=90&perception=oracle"
+    assert (p.observation.k, p.observation.scan_sectors, p.observation.perception) == (8, 90, "oracle")
     assert p.observation_size == 90 + 5 + 6 * 8
     assert load_policy(p.name).observation == p.observation  # the name rebuilds the same controller
-    assert make_baseline("go-to-goal").observation.perception == "oracle"
+    assert make_baseline("go-to-goal").observation.perception == "lidar"  # scan perception by default
 
 
 @pytest.mark.parametrize(

@@ -68,7 +68,7 @@ def test_result_has_the_spec_keys_and_sane_values() -> None:
     for key in FIGURES:
         assert f"{key}_ci95" in r
     assert r["scenario"] == "crossing-20" and r["policy"] == "baseline:go-to-goal"
-    assert (r["episodes"], r["seed"], r["perception"], r["k"], r["cp"]) == (3, 1_000_000, "oracle", 1, "full")
+    assert (r["episodes"], r["seed"], r["perception"], r["k"], r["cp"]) == (3, 1_000_000, "lidar", 1, "full")
     assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
     assert 0.0 <= r["ego_score"] <= 100.0 and 0.0 <= r["social_score"] <= 100.0
     assert r["steps_per_second"] > 0

@@ -58,7 +58,7 @@ def test_run_folder_and_resume(tmp_path: Path) -> None:
     assert (run / "logs" / "progress.csv").is_file()
     assert (run / "checkpoints" / "latest_model.zip").is_file()
     # resume to a larger budget continues from the checkpoint rather than starting over
-    resumed = train(TrainConfig(**{**TINY, "total_steps": 600}), resume=run)  # type: ignore[arg-type]
+    resumed = train(TrainConfig(**TINY), resume=run, total_steps=600)  # type: ignore[arg-type]
     assert resumed == run
     header = load_policy_file(run / "final.npz").meta
     assert header["timesteps"] == 600

@@ -117,9 +117,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         max_steps=args.max_steps,
     )
     if args.json:
-        write_json(
-            args.json, results[0] if len(results) == 1 else dict(zip(args.scenario, results, strict=True))
-        )
+        write_json(args.json, results[0] if len(results) == 1 else {r["scenario"]: r for r in results})
     print(format_results(results))
     return 0
 
@@ -191,7 +189,7 @@ def _policy_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         required=True,
-        help="a saved policy (.zip or run folder), pretrained:NAME or baseline:NAME "
+        help="a saved policy (.npz policy file, run folder or SB3 .zip), pretrained:NAME or baseline:NAME "
         "(baseline:go-to-goal, baseline:cp-avoid; options as baseline:cp-avoid?k=8)",
     )
     p.add_argument(
@@ -246,8 +244,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         "--seed",
         type=int,
         default=EVAL_SEED,
-        help=f"episode i uses seed SEED+i (default {EVAL_SEED}: training uses seeds below "
-        f"{EVAL_SEED}, so evaluation episodes are never training episodes)",
+        help=f"episode i uses seed SEED+i (default {EVAL_SEED}: training uses seeds below 900000 and "
+        "validation 900000 onwards, so evaluation episodes are never training episodes)",
     )
     p.add_argument("--workers", type=_positive, default=1, help="worker processes (results identical)")
     p.add_argument("--json", metavar="FILE", help="write the results here (atomically)")

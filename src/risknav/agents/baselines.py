@@ -1,7 +1,7 @@
 """Hand-written controllers that read the same observation vector as the learned policies.
 
 ``baseline:NAME`` in a policy spec resolves here. Options follow a ``?``: ``baseline:cp-avoid?k=4&
-scan_sectors=90&perception=lidar`` (the policy's ``name`` is always this canonical spec, so worker
+scan_sectors=90&perception=oracle`` (the policy's ``name`` is always this canonical spec, so worker
 processes can rebuild the identical controller from it).
 
 - ``go-to-goal``: turns toward the goal bearing and drives at it, slowing when the heading error is
@@ -106,7 +106,7 @@ class _Baseline:
     kind = ""
     default_k = 1
 
-    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "oracle") -> None:
+    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "lidar") -> None:
         k = self.default_k if k is None else k
         if k < 1:
             raise ConfigError(f"baseline {self.kind}: k must be >= 1, got {k}")
@@ -125,7 +125,7 @@ class _Baseline:
             for key, value, default in (
                 ("k", k, self.default_k),
                 ("scan_sectors", scan_sectors, 360),
-                ("perception", perception, "oracle"),
+                ("perception", perception, "lidar"),
             )
             if value != default
         ]
@@ -169,7 +169,7 @@ class CPAvoid(_Baseline):
     comfort_m = 0.2  # surface distance below which an arc is penalised
     obstacle_radius_m = 0.0505
 
-    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "oracle") -> None:
+    def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "lidar") -> None:
         super().__init__(k, scan_sectors, perception)
         rc = self.robot
         v = np.linspace(0.0, rc.max_v_mps, 6)

@@ -272,8 +272,16 @@ def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any
     return save_policy_file(path, actor_weights(model), cfg.observation, meta)
 
 
-def train(cfg: TrainConfig, runs_dir: str | Path = "runs", resume: str | Path | None = None) -> Path:
-    """Run (or resume) training; returns the run folder."""
+def train(
+    cfg: TrainConfig,
+    runs_dir: str | Path = "runs",
+    resume: str | Path | None = None,
+    total_steps: int | None = None,
+) -> Path:
+    """Run (or resume) training; returns the run folder.
+
+    Resuming reads the run's own config from ``run.json``; ``total_steps`` (if given) extends its budget.
+    """
     import torch
     from stable_baselines3 import TD3
     from stable_baselines3.common.logger import configure
@@ -285,9 +293,9 @@ def train(cfg: TrainConfig, runs_dir: str | Path = "runs", resume: str | Path | 
     if resume is not None:
         run_dir = Path(resume)
         saved = json.loads((run_dir / "run.json").read_text())
-        cfg = replace(
-            from_mapping(TrainConfig, saved["config"], str(run_dir / "run.json")), total_steps=cfg.total_steps
-        )
+        cfg = from_mapping(TrainConfig, saved["config"], str(run_dir / "run.json"))
+        if total_steps is not None:
+            cfg = replace(cfg, total_steps=total_steps)
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = Path(runs_dir) / f"{cfg.scenario}__{cfg.exp_name}__{cfg.seed}__{stamp}"

@@ -39,7 +39,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     cfg = load_train_config(args.config, {name: getattr(args, name) for name in _OVERRIDABLE})
-    run_dir = train(cfg, runs_dir=args.runs_dir, resume=args.resume)
+    # resuming keeps the run's own config; only an explicit --total-steps extends it
+    run_dir = train(cfg, runs_dir=args.runs_dir, resume=args.resume, total_steps=args.total_steps)
     print(f"run folder: {run_dir}")
     print(f"policy: {run_dir / 'policy.npz'} (best on validation), {run_dir / 'final.npz'} (last)")
     return 0

@@ -1,7 +1,7 @@
 """Scenario records and their strict TOML format (SPEC 3.5).
 
 A scenario is data: arena, walls, robot start, goal, jitter and obstacles. Every registered scenario is
-shipped as a TOML file in ``risknav/sim/scenarios/`` so users can copy one and edit it.
+shipped as a TOML file in ``risknav/sim/scenario_files/`` so users can copy one and edit it.
 """
 
 from __future__ import annotations
@@ -291,7 +291,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
                 radius_m=radius,
                 motion=motion,
                 velocity=velocity if motion == "constant" else (0.0, 0.0),
-                speed_mps=r.number(o, "speed_mps", where, default=0.0, lo=0.0, hi=5.0),
+                speed_mps=r.number(
+                    o, "speed_mps", where, default=None if motion == "random" else 0.0, lo=0.0, hi=5.0
+                ),
                 redraw_s=r.number(o, "redraw_s", where, default=12.0, lo=0.01, hi=1e6),
                 distribution=r.choice(o, "distribution", where, "axis", DISTRIBUTIONS),
             )
@@ -303,10 +305,15 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> S
         count = crowd_raw.get("count")
         if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 1000:
             raise r.fail("crowd.count", f"must be an integer in [0, 1000], got {count!r}")
+        crowd_motion = r.choice(crowd_raw, "motion", "crowd", "random", ("random", "static"))
+        if crowd_motion == "static":
+            for key in ("speed_mps", "redraw_s", "distribution"):
+                if key in crowd_raw:
+                    raise r.fail(f"crowd.{key}", 'does not apply to motion = "static"')
         crowd = RandomCrowdSpec(
             count=count,
             radius_m=r.number(crowd_raw, "radius_m", "crowd", default=0.0505, lo=0.005, hi=2.0),
-            motion=r.choice(crowd_raw, "motion", "crowd", "random", ("random", "static")),
+            motion=crowd_motion,
             speed_mps=r.number(crowd_raw, "speed_mps", "crowd", default=0.2, lo=0.0, hi=5.0),
             redraw_s=r.number(crowd_raw, "redraw_s", "crowd", default=1.4, lo=0.01, hi=1e6),
             distribution=r.choice(crowd_raw, "distribution", "crowd", "polar", DISTRIBUTIONS),

@@ -132,6 +132,8 @@ class World:
                     and np.hypot(*(p - goal)) > clearance + radius
                 ):
                     break
+            else:
+                raise RuntimeError(f"scenario {s.name}: no room for obstacle {i} clear of start and goal")
             out[i] = p
         return out
 
