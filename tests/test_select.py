@@ -43,3 +43,23 @@ def test_select_without_checkpoints_is_a_one_line_error(tmp_path: Path, capsys) 
     assert main(["select", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no checkpoints" in err[0]
+
+
+def test_ship_installs_the_selected_policy_with_provenance(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.agents.policy as policy_mod
+    from risknav.agents.policy import load_policy
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"config": {"scenario": "empty"}, "git_commit": "abc"}))
+    (run / "validation.csv").write_text("timesteps,score\n1000,0.5\n")
+    _policy(run / "checkpoints" / "policy_1000.npz", -5.0)
+    assert main(["select", str(run), "--episodes", "1", "--workers", "1", "--ship", "demo"]) == 0
+    meta = json.loads((pretrained / "demo.json").read_text())
+    assert meta["git_commit"] == "abc" and meta["selection"]["selected"] == "policy_1000.npz"
+    assert (pretrained / "demo_validation.csv").read_text().startswith("timesteps")
+    assert load_policy("pretrained:demo").observation.scan_sectors == 36
+    assert main(["select", str(run), "--episodes", "1", "--ship", "Bad Name"]) == 2

@@ -82,11 +82,28 @@ def select(run_dir: Path, episodes: int, workers: int, min_steps: int) -> dict[s
     return summary
 
 
+def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
+    """Copy the selected policy into the package as ``pretrained:NAME`` with its provenance: the run's
+    config, commit, versions and command (``run.json``), the selection scores and the validation curve."""
+    from risknav.agents.policy import PRETRAINED_DIR
+
+    if not re.fullmatch(r"[a-z0-9][a-z0-9_-]*", name):
+        raise ValueError(f"pretrained name must be lower-case letters, digits, '-' or '_', got {name!r}")
+    target = PRETRAINED_DIR / f"{name}.npz"
+    shutil.copyfile(run_dir / "selected.npz", target)
+    provenance = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text()), "selection": summary}
+    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps(provenance, indent=1))
+    if (run_dir / "validation.csv").is_file():
+        shutil.copyfile(run_dir / "validation.csv", PRETRAINED_DIR / f"{name}_validation.csv")
+    return target
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", help="a run folder written by risknav train")
     parser.add_argument("--episodes", type=int, default=50, help="validation episodes per scenario")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--min-steps", type=int, default=0, help="ignore checkpoints before this many steps")
+    parser.add_argument("--ship", metavar="NAME", help="also install the winner as pretrained:NAME")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,4 +111,6 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--episodes must be >= 1")
     summary = select(Path(args.run_dir), args.episodes, args.workers, args.min_steps)
     print(f"selected {summary['selected']} -> {Path(args.run_dir) / 'selected.npz'}")
+    if args.ship:
+        print(f"shipped as pretrained:{args.ship} -> {ship(Path(args.run_dir), args.ship, summary)}")
     return 0
