@@ -2,9 +2,10 @@
 
 Training exports a policy file at every validation point (``checkpoints/policy_<steps>.npz``), judged
 then on few episodes. This re-scores each of them on more validation episodes of the four paper tests
-and the training crowd (seeds from 900,000: disjoint from training, below 900,000, and from evaluation,
-1,000,000 onwards), ranks them by the worst test success rate, then the mean, then collisions, and copies
-the winner to ``selected.npz`` in the run folder, with the scores in ``selection.json``.
+(or the scenarios given with ``--tests``) and the training crowd, with seeds from 900,000: disjoint
+from training (below 900,000) and from evaluation (1,000,000 onwards). It ranks them by the worst test
+success rate, then the mean, then collisions, and copies the winner to ``selected.npz`` in the run
+folder, with the scores in ``selection.json``.
 """
 
 from __future__ import annotations
@@ -32,31 +33,34 @@ def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:
     return [p for _, p in sorted(found)]
 
 
-def score_checkpoint(path: Path, episodes: int, workers: int, train_scenario: str) -> dict[str, Any]:
+def score_checkpoint(
+    path: Path, episodes: int, workers: int, train_scenario: str, tests: tuple[str, ...] = PAPER_TESTS
+) -> dict[str, Any]:
     policy = load_policy_file(path, str(path))
-    results = evaluate_many(
-        policy, [*PAPER_TESTS, train_scenario], episodes, VALIDATION_SEED, workers=workers, progress=False
-    )
+    names = list(dict.fromkeys([*tests, train_scenario]))
+    results = evaluate_many(policy, names, episodes, VALIDATION_SEED, workers=workers, progress=False)
     success = {r["scenario"]: r["success_rate"] for r in results}
-    collisions = sum(r["collision_rate"] for r in results if r["scenario"] in PAPER_TESTS)
-    tests = [success[s] for s in PAPER_TESTS]
+    collisions = sum(r["collision_rate"] for r in results if r["scenario"] in tests)
+    rates = [success[s] for s in tests]
     return {
         "checkpoint": path.name,
         "success": success,
-        "worst_test": min(tests),
-        "mean_test": sum(tests) / len(tests),
+        "worst_test": min(rates),
+        "mean_test": sum(rates) / len(rates),
         "test_collision_rate_sum": collisions,
     }
 
 
-def select(run_dir: Path, episodes: int, workers: int, min_steps: int) -> dict[str, Any]:
+def select(
+    run_dir: Path, episodes: int, workers: int, min_steps: int, tests: tuple[str, ...] = PAPER_TESTS
+) -> dict[str, Any]:
     cands = checkpoints(run_dir, min_steps)
     if not cands:
         raise ValueError(f"{run_dir}: no checkpoints/policy_*.npz at or after {min_steps} steps")
     config = json.loads((run_dir / "run.json").read_text())["config"]
     rows = []
     for path in cands:
-        row = score_checkpoint(path, episodes, workers, config["scenario"])
+        row = score_checkpoint(path, episodes, workers, config["scenario"], tests)
         rows.append(row)
         print(
             f"{row['checkpoint']:>22}: worst test {row['worst_test']:.3f}  mean test "
@@ -104,12 +108,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--min-steps", type=int, default=0, help="ignore checkpoints before this many steps")
     parser.add_argument("--ship", metavar="NAME", help="also install the winner as pretrained:NAME")
+    parser.add_argument(
+        "--tests",
+        nargs="+",
+        default=list(PAPER_TESTS),
+        help="validation scenarios ranked on (default: the four 20-obstacle tests)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
-    summary = select(Path(args.run_dir), args.episodes, args.workers, args.min_steps)
+    summary = select(Path(args.run_dir), args.episodes, args.workers, args.min_steps, tuple(args.tests))
     print(f"selected {summary['selected']} -> {Path(args.run_dir) / 'selected.npz'}")
     if args.ship:
         print(f"shipped as pretrained:{args.ship} -> {ship(Path(args.run_dir), args.ship, summary)}")
