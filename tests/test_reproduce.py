@@ -1,0 +1,39 @@
+"""The reproduce report is generated from result JSON files, never typed in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from risknav.evaluation.reproduce import (
+    README_BEGIN,
+    README_END,
+    load_paper,
+    run_suite,
+    suite,
+    update_readme,
+    write_report,
+)
+
+
+def test_suites_and_paper_numbers() -> None:
+    assert suite("paper") == ["crossing-20", "towards-20", "ahead-20", "random-20"]
+    assert len(suite("v1")) == 20 and "random-12-fast" in suite("v1")
+    paper = load_paper()
+    assert paper[("crossing-12", "ours_slow")]["social_score"] == 71.2
+    assert paper[("ahead-12", "ours_cp_ttc")]["success_pct"] == 10
+
+
+def test_report_and_readme_block_come_from_the_json(tmp_path: Path) -> None:
+    out = tmp_path / "data"
+    run_suite(["baseline:go-to-goal"], ["crossing-20", "crossing-4-slow"], 2, 1_000_000, out, 1, "oracle")
+    docs = tmp_path / "docs" / "results.md"
+    write_report(out, docs)
+    text = docs.read_text()
+    assert "| crossing-20 | baseline:go-to-goal | oracle | 2 |" in text
+    assert "crossing-4-slow" in text and "100 / 12.6 / 100.0 / 92.3" in text  # the paper's v1 cell
+    assert (tmp_path / "docs" / "img" / "paper_tests.png").stat().st_size > 1000
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_BEGIN}\nstale\n{README_END}\nrest\n")
+    assert update_readme(readme, [__import__("json").loads(p.read_text()) for p in out.glob("*.json")])
+    new = readme.read_text()
+    assert "stale" not in new and "| crossing-20 | baseline:go-to-goal |" in new and new.endswith("rest\n")
