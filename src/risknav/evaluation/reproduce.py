@@ -97,7 +97,7 @@ def _ci(r: dict[str, Any], key: str, scale: float = 1.0, digits: int = 1) -> str
     value = r.get(key)
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
-    lo, hi = r.get(f"{key}_ci95", [value, value])
+    lo, hi = r.get(f"{key}_ci95") or (None, None)  # a single successful episode has no interval
     if lo is None or hi is None:
         return f"{value * scale:.{digits}f}"
     return f"{value * scale:.{digits}f} [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
@@ -180,10 +180,11 @@ def plot_results(results: list[dict[str, Any]], path: Path) -> Path:
                 if r is None:
                     continue
                 v = r[key] * scale
-                lo, hi = (c * scale for c in r.get(f"{key}_ci95", [r[key], r[key]]))
+                ci = r.get(f"{key}_ci95") or [r[key], r[key]]
+                lo, hi = (v if c is None else c * scale for c in ci)
                 xs.append(i + j * width)
                 ys.append(v)
-                errs.append((v - lo, hi - v))
+                errs.append((max(0.0, v - lo), max(0.0, hi - v)))  # float noise can put a bound past v
             ax.bar(xs, ys, width, label=p, yerr=list(zip(*errs, strict=True)) if errs else None, capsize=2)
         ax.set_xticks([i + width * (len(policies) - 1) / 2 for i in range(len(PAPER_TESTS))])
         ax.set_xticklabels(PAPER_TESTS, fontsize=8)
