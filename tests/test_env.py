@@ -65,11 +65,12 @@ def test_check_env_every_registered_scenario(name: str) -> None:
         check_env(env, skip_render_check=True)
 
 
-def test_check_env_through_make() -> None:
-    env = gym.make(ENV_ID, scenario="crossing-20", k=1, cp="full", perception="oracle")
+@pytest.mark.parametrize("perception", ["oracle", "lidar"])
+def test_check_env_through_make(perception: str) -> None:
+    env = gym.make(ENV_ID, scenario="crossing-20", k=1, cp="full", perception=perception)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env.unwrapped, skip_render_check=True)
+        check_env(env.unwrapped)  # render included: rgb_array frames
 
 
 def test_gymnasium_make() -> None:
