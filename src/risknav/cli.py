@@ -18,7 +18,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-EVAL_SEED = 1_000_000
+from risknav.config import EVALUATION_SEED as EVAL_SEED
+
 EXIT_ERROR = 2
 
 

@@ -8,6 +8,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
+# Seed ranges: training environments below VALIDATION_SEED, validation during training and checkpoint
+# selection from VALIDATION_SEED, evaluation from EVALUATION_SEED, so no evaluation episode was trained on.
+VALIDATION_SEED = 900_000
+EVALUATION_SEED = 1_000_000
+
 
 class ConfigError(ValueError):
     """A configuration or scenario value is missing, unknown or out of range (the message names it)."""

@@ -23,10 +23,9 @@ import numpy as np
 
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
-from risknav.config import ConfigError, from_mapping
+from risknav.config import VALIDATION_SEED, ConfigError, from_mapping
 from risknav.env import CrowdNavEnv
 
-VALIDATION_SEED = 900_000  # validation episodes; training seeds stay below, evaluation starts at 1,000,000
 TEST_SUITE = ("crossing-20", "towards-20", "ahead-20", "random-20")
 
 

@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from risknav.config import EVALUATION_SEED
 from risknav.sim.scenarios import PAPER_TESTS
 
 V1_CELLS = (
@@ -340,7 +341,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper: the four 20-obstacle tests; v1: 4/8/12 slow and fast; all: both",
     )
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=1_000_000, help="first evaluation seed (>= 1,000,000)")
+    parser.add_argument(
+        "--seed", type=int, default=EVALUATION_SEED, help=f"first evaluation seed (default {EVALUATION_SEED})"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument(
         "--perception",

@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from risknav.agents.td3 import load_policy_file
+from risknav.config import VALIDATION_SEED
 from risknav.evaluation.rollout import evaluate_many
 from risknav.sim.scenarios import PAPER_TESTS
-
-VALIDATION_SEED = 900_000
 
 
 def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:
