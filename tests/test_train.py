@@ -50,6 +50,13 @@ def test_same_seed_gives_identical_training(tmp_path: Path) -> None:
     )
 
 
+def test_subprocess_envs_train_like_in_process_envs(tmp_path: Path) -> None:
+    a = train(TrainConfig(**TINY), runs_dir=tmp_path / "a")  # type: ignore[arg-type]
+    b = train(TrainConfig(**{**TINY, "vec_env": "subproc"}), runs_dir=tmp_path / "b")  # type: ignore[arg-type]
+    for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
+        np.testing.assert_array_equal(wa, wb)
+
+
 def test_run_folder_and_resume(tmp_path: Path) -> None:
     run = train(TrainConfig(**TINY), runs_dir=tmp_path)  # type: ignore[arg-type]
     meta = json.loads((run / "run.json").read_text())

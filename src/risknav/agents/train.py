@@ -38,6 +38,7 @@ class TrainConfig:
     seed: int = 0
     total_steps: int = 300_000
     n_envs: int = 4
+    vec_env: str = "dummy"  # dummy: envs stepped in the learner's process; subproc: one process each
     k: int = 1
     cp: str = "full"
     perception: str = "lidar"
@@ -67,6 +68,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.batch_size < 1:
             raise ValueError("total_steps, n_envs and batch_size must be >= 1")
+        if self.vec_env not in ("dummy", "subproc"):
+            raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
         if not all(h > 0 for h in self.net_arch):
             raise ValueError("net_arch sizes must be > 0")
         if self.seed < 0 or self.seed + self.n_envs > VALIDATION_SEED:
@@ -286,7 +289,7 @@ def train(
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.noise import NormalActionNoise
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     torch.set_num_threads(cfg.torch_threads)
     if resume is not None:
@@ -305,7 +308,9 @@ def train(
     def factory(i: int) -> Any:
         return lambda: Monitor(make_env(cfg))
 
-    venv = DummyVecEnv([factory(i) for i in range(cfg.n_envs)])
+    factories = [factory(i) for i in range(cfg.n_envs)]
+    # the env step is ~20x cheaper than a gradient step here, so processes rarely pay on 2 cores
+    venv = DummyVecEnv(factories) if cfg.vec_env == "dummy" else SubprocVecEnv(factories, "spawn")
     venv.seed(cfg.seed)
     formats = ["csv"]
     try:

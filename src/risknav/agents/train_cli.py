@@ -12,6 +12,7 @@ _OVERRIDABLE = (
     "seed",
     "total_steps",
     "n_envs",
+    "vec_env",
     "k",
     "cp",
     "perception",
