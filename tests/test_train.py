@@ -127,6 +127,7 @@ def test_validate_counts_successes() -> None:
     cfg = TrainConfig(**{**TINY, "eval_train_episodes": 5, "eval_max_steps": 400})  # type: ignore[arg-type]
     result = validate(Straight(), cfg)  # type: ignore[arg-type]
     assert result["empty"] == 1.0
+    assert result["score"] == 1.0 and "tests_mean" not in result  # no test episodes: no NaN score
 
 
 @pytest.mark.slow

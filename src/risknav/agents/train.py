@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import platform
 import subprocess
 import sys
@@ -127,7 +126,9 @@ def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
             wins += info["outcome"] == "success"
         out[scenario] = wins / episodes
     tests = [out[s] for s in TEST_SUITE if s in out]
-    out["tests_mean"] = float(np.mean(tests)) if tests else math.nan
+    if tests:
+        out["tests_mean"] = float(np.mean(tests))
+    # the score that picks policy.npz: mean success over the scenarios and the tests' mean
     out["score"] = float(np.mean(list(out.values())))
     return out
 
