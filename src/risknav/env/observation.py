@@ -40,17 +40,6 @@ class TopK:
 
 
 @numba.njit(cache=True)
-def _clean(ranges: FloatArray, lo: float, hi: float) -> FloatArray:
-    out = np.empty(ranges.shape[0])
-    for i in range(ranges.shape[0]):
-        r = ranges[i]
-        if not (r > 0.0) or not math.isfinite(r):  # NaN, inf, zero, negative: no usable return
-            r = hi
-        out[i] = min(hi, max(lo, r))
-    return out
-
-
-@numba.njit(cache=True)
 def _scan_into(out: FloatArray, ranges: FloatArray, lo: float, hi: float, sectors: int) -> None:
     """Clean, min-pool and scale ranges into ``out[:sectors]`` in one pass."""
     per = ranges.shape[0] // sectors
@@ -98,12 +87,6 @@ def _slots_into(
             out[base + j] = 0.0 if math.isnan(v) else min(clip, max(-clip, v))
         out[base + 4] = 0.0 if math.isnan(cp[i]) else cp[i]
         out[base + 5] = 1.0
-
-
-def clean_ranges(ranges_m: FloatArray, range_min_m: float, range_max_m: float) -> FloatArray:
-    """ROS ranges to finite values in ``[range_min, range_max]``: ``inf``, NaN, zero and negative
-    readings (no return or invalid) read as ``range_max``."""
-    return np.asarray(_clean(np.ascontiguousarray(ranges_m, dtype=np.float64), range_min_m, range_max_m))
 
 
 def resample_ranges(
