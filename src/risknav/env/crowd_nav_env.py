@@ -46,11 +46,18 @@ class Perception(Protocol):
     def update(self, scan: Scan, ego: EgoState) -> TrackSet: ...
 
 
+def nominal_radius(scenario: Scenario) -> float:
+    """The obstacle radius the scan tracker assumes: the median of the scenario's obstacle radii."""
+    radii = [o.radius_m for o in scenario.obstacles] + (
+        [scenario.crowd.radius_m] * scenario.crowd.count if scenario.crowd else []
+    )
+    return float(np.median(radii)) if radii else 0.0505
+
+
 def _lidar_perception(world: World, range_m: float, dt_s: float) -> Perception:
     from risknav.perception import LidarPerception, PerceptionConfig
 
-    radius = float(np.median(world.obstacle_radii)) if world.obstacle_radii.size else 0.0505
-    return LidarPerception(PerceptionConfig(obstacle_radius_m=radius), dt_s=dt_s)
+    return LidarPerception(PerceptionConfig(obstacle_radius_m=nominal_radius(world.scenario)), dt_s=dt_s)
 
 
 def _oracle_perception(world: World, range_m: float, dt_s: float) -> Perception:
@@ -130,10 +137,6 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
         self.world.spawn(self.np_random)
-        if self.perception_name == "lidar":  # the tracker's nominal radius follows the scenario
-            self.perception = PERCEPTIONS["lidar"](
-                self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s
-            )
         self.perception.reset()
         self.reward_fn.reset(self.world.robot_pose, self.world.goal)
         self.steps = 0

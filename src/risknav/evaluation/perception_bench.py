@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from risknav.env import CrowdNavEnv
+from risknav.env.crowd_nav_env import nominal_radius
 from risknav.perception import LidarPerception, PerceptionConfig
 from risknav.types import FloatArray, Scan, TrackSet
 
@@ -229,12 +230,10 @@ def run_perception_benchmark(
     rng = np.random.default_rng(seed)
     elapsed = 0.0
     updates = 0
+    # the nominal radius follows the scenario, as in the env's own lidar perception
+    cfg = config or PerceptionConfig(obstacle_radius_m=nominal_radius(env.scenario))
     for ep in range(episodes):
         env.reset(seed=seed + ep)
-        cfg = config
-        if cfg is None:  # the nominal radius follows the scenario, as in the env's own lidar perception
-            radius = float(np.median(world.obstacle_radii)) if world.obstacle_radii.size else 0.0505
-            cfg = PerceptionConfig(obstacle_radius_m=radius)
         perception = LidarPerception(cfg, dt_s=env.robot_cfg.dt_s)
         score.reset_episode()
         for _ in range(max_steps):
