@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from risknav.config import EVALUATION_SEED as EVAL_SEED
+from risknav.config import VALIDATION_SEED
 
 EXIT_ERROR = 2
 
@@ -105,7 +106,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     _check_output(args.json)
     if args.seed < EVAL_SEED:
-        print(f"risknav: note: seeds below {EVAL_SEED} are training seeds", file=sys.stderr)
+        print(
+            f"risknav: note: seeds below {EVAL_SEED} are training (< {VALIDATION_SEED}) or validation seeds",
+            file=sys.stderr,
+        )
     policy = load_policy(args.policy)
     results = evaluate_many(
         policy,
