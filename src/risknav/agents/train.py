@@ -24,8 +24,7 @@ from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
 from risknav.config import VALIDATION_SEED, ConfigError, from_mapping
 from risknav.env import CrowdNavEnv
-
-TEST_SUITE = ("crossing-20", "towards-20", "ahead-20", "random-20")
+from risknav.sim.scenarios import PAPER_TESTS
 
 
 @dataclass(frozen=True)
@@ -111,7 +110,7 @@ def make_env(cfg: TrainConfig, scenario: str | None = None) -> CrowdNavEnv:
 def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
     """Success rate on held-out validation seeds: the training crowd and the four paper tests."""
     out: dict[str, float] = {}
-    plan = [(cfg.scenario, cfg.eval_train_episodes)] + [(s, cfg.eval_test_episodes) for s in TEST_SUITE]
+    plan = [(cfg.scenario, cfg.eval_train_episodes)] + [(s, cfg.eval_test_episodes) for s in PAPER_TESTS]
     for scenario, episodes in plan:
         if episodes <= 0:
             continue
@@ -125,7 +124,7 @@ def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
                     break
             wins += info["outcome"] == "success"
         out[scenario] = wins / episodes
-    tests = [out[s] for s in TEST_SUITE if s in out]
+    tests = [out[s] for s in PAPER_TESTS if s in out]
     if tests:
         out["tests_mean"] = float(np.mean(tests))
     # the score that picks policy.npz: mean success over the scenarios and the tests' mean
