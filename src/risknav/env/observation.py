@@ -122,6 +122,8 @@ class ObservationBuilder:
         self.n_scan = self.cfg.scan_sectors
         self.size = self.n_scan + 3 + 2 + SLOT_SIZE * self.cfg.k
         self.low, self.high = self._bounds()
+        self._cp = np.zeros(32)  # CP of every track and the slots' track indices, grown on demand
+        self._idx = np.zeros(32, np.int64)
 
     def _bounds(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         lo = np.empty(self.size, np.float32)
@@ -171,7 +173,6 @@ class ObservationBuilder:
     ) -> tuple[NDArray[np.float32], TopK]:
         buf = np.zeros(self.size)
         s = self.n_scan
-        _scan_into(buf, self._ranges(scan), self.lidar.range_min_m, self.lidar.range_max_m, s)
         p = ego.pose
         dx, dy = goal_world[0] - p.x, goal_world[1] - p.y
         c, sn = math.cos(p.theta), math.sin(p.theta)
@@ -181,29 +182,94 @@ class ObservationBuilder:
         buf[s + 2] = math.cos(bearing)
         buf[s + 3] = min(1.0, max(0.0, ego.v_mps / self.robot.max_v_mps))
         buf[s + 4] = min(1.0, max(-1.0, ego.w_radps / self.robot.max_w_radps))
-        k = self.cfg.k
-        if len(tracks) == 0:
-            return buf.astype(np.float32), TopK(np.zeros(0, np.intp), np.zeros(0), np.zeros(0))
-        cp, dist = self.risk(ego, tracks)
-        if k == 0:
-            return buf.astype(np.float32), TopK(np.zeros(0, np.intp), np.zeros(0), cp)
-        idx = rank_kernel(cp, dist, k, self.cfg.cp == "none")
-        v = ego.velocity_world
-        _slots_into(
+        lc = self.lidar
+        n = len(tracks)
+        if n > self._cp.shape[0]:
+            self._cp = np.zeros(2 * n)
+            self._idx = np.zeros(2 * n, np.int64)
+        out = np.empty(self.size, np.float32)
+        # one compiled call for the scan part, CP, the ranking and the slots, writing into buffers: each
+        # call into numba costs about a microsecond of argument checks and each array it returns another
+        # two, more than the work itself at a few tracks (measured: benchmarks/bench_sim.py)
+        m = _features_kernel(
             buf,
-            s + 5,
-            idx,
-            tracks.positions_world,
-            tracks.velocities_world,
-            cp,
+            out,
+            self._idx,
+            self._cp,
+            self._ranges(scan),
+            lc.range_min_m,
+            lc.range_max_m,
+            s,
             p.x,
             p.y,
             p.theta,
-            float(v[0]),
-            float(v[1]),
-            self.lidar.range_max_m,
+            ego.v_mps * math.cos(p.theta),
+            ego.v_mps * math.sin(p.theta),
+            tracks.positions_world,
+            tracks.velocities_world,
+            tracks.radii_m,
+            ego.radius_m,
+            self.cfg.effective_alpha,
+            self.robot.dt_s,
+            self.cfg.k,
+            self.cfg.cp == "none",
             self.cfg.obstacle_velocity_scale_mps,
-            SLOT_CLIP,
         )
-        out = buf.astype(np.float32)
+        cp = self._cp[:n].copy()
+        idx = self._idx[:m].copy()
         return out, TopK(idx, cp[idx], cp)
+
+
+@numba.njit(cache=True)
+def _features_kernel(
+    buf: FloatArray,
+    out: NDArray[np.float32],
+    idx_out: NDArray[np.int64],
+    cp_out: FloatArray,
+    ranges: FloatArray,
+    l_min: float,
+    l_max: float,
+    sectors: int,
+    x: float,
+    y: float,
+    theta: float,
+    vx: float,
+    vy: float,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    robot_radius: float,
+    alpha: float,
+    dt: float,
+    k: int,
+    cp_none: bool,
+    vel_scale: float,
+) -> int:
+    """``o_l`` and ``o_co`` into ``buf`` (goal and velocity parts already written), then all of ``buf``
+    as float32 into ``out``; every track's CP (zeros with ``cp_none``) into ``cp_out`` and the slots'
+    track indices into ``idx_out``. Returns the number of filled slots."""
+    _scan_into(buf, ranges, l_min, l_max, sectors)
+    n = positions.shape[0]
+    robot_pos = np.empty(2)
+    robot_pos[0] = x
+    robot_pos[1] = y
+    robot_vel = np.empty(2)
+    robot_vel[0] = vx
+    robot_vel[1] = vy
+    cp, _, _, _, dist = cp_kernel(
+        robot_pos, robot_vel, positions, velocities, radii, robot_radius, alpha, dt, l_min, l_max
+    )
+    if cp_none:
+        cp[:] = 0.0
+    cp_out[:n] = cp
+    m = 0
+    if n > 0 and k > 0:
+        idx = rank_kernel(cp, dist, k, cp_none)
+        m = idx.shape[0]
+        idx_out[:m] = idx
+        _slots_into(
+            buf, sectors + 5, idx, positions, velocities, cp, x, y, theta, vx, vy, l_max, vel_scale, SLOT_CLIP
+        )
+    for i in range(buf.shape[0]):
+        out[i] = buf[i]
+    return m

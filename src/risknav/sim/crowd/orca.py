@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.sim.crowd.base import CrowdModel, CrowdState, IntArray
-from risknav.sim.crowd.waypoints import WaypointPlan
+from risknav.sim.crowd.waypoints import WaypointPlan, _advance, _preferred
 from risknav.types import FloatArray
 
 _EPS = 1e-9
@@ -586,6 +586,47 @@ def orca_velocities(
 # ------------------------------------------------------------------------------------------------ model
 
 
+@numba.njit(cache=True)
+def _orca_step(
+    own: IntArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    active: NDArray[np.bool_],
+    points: FloatArray,
+    count: IntArray,
+    on_arrival: IntArray,
+    tolerance: FloatArray,
+    current: IntArray,
+    stopped: NDArray[np.bool_],
+    waiting: NDArray[np.bool_],
+    speed: FloatArray,
+    max_speed: FloatArray,
+    awareness: FloatArray,
+    robot: FloatArray,
+    walls: FloatArray,
+    params: FloatArray,
+    out: FloatArray,
+) -> bool:
+    """One update of the pedestrians ``own``: move on along the waypoints, then the preferred velocities
+    and ORCA into ``out``. Returns False, with only the waypoints advanced, when someone waits to respawn
+    (the caller places them, then finishes the update)."""
+    n = own.shape[0]
+    pos = np.empty((n, 2))
+    for a in range(n):
+        pos[a, 0] = positions[own[a], 0]
+        pos[a, 1] = positions[own[a], 1]
+    _advance(points, count, on_arrival, tolerance, current, stopped, waiting, pos)
+    for a in range(n):
+        if waiting[a]:
+            return False
+    preferred = _preferred(points, count, on_arrival, current, stopped, waiting, pos, speed, params[5])
+    orca_velocities(
+        own, positions, velocities, radii, active, preferred, max_speed, awareness, robot, walls, params, out
+    )
+    return True
+
+
 class OrcaCrowd(CrowdModel):
     """Goal-seeking pedestrians avoiding each other reciprocally, and everyone else alone (ORCA)."""
 
@@ -635,18 +676,40 @@ class OrcaCrowd(CrowdModel):
         if self.indices.size == 0:
             return
         idx = self.indices
-        # a contiguous block of rows is read (and respawns written) through a view: no copies
-        pos = state.positions[self._rows] if self._rows is not None else state.positions[idx]
-        self.plan.advance(pos)
-        vel = state.velocities
-        if np.count_nonzero(self.plan.waiting):
-            vel = self._respawn(state, pos)
-        preferred = self.plan.preferred_velocity(pos, self.speed, state.dt_s)
+        plan = self.plan
         robot = self._robot
         robot[0:2] = state.robot_position
         robot[2:4] = state.robot_velocity
         robot[4] = state.robot_radius_m
         self._params[5] = state.dt_s
+        # waypoints, preferred velocities and ORCA in one compiled call (each call into numba costs
+        # microseconds of argument checks); it stops after the waypoints when someone waits to respawn
+        if _orca_step(
+            idx,
+            state.positions,
+            state.velocities,
+            state.radii,
+            state.active,
+            plan.points,
+            plan.count,
+            plan.on_arrival,
+            plan.tolerance,
+            plan.current,
+            plan.stopped,
+            plan.waiting,
+            self.speed,
+            self.max_speed,
+            self.awareness,
+            robot,
+            state.walls,
+            self._params,
+            desired,
+        ):
+            return
+        # a contiguous block of rows is read (and respawns written) through a view: no copies
+        pos = state.positions[self._rows] if self._rows is not None else state.positions[idx]
+        vel = self._respawn(state, pos)
+        preferred = plan.preferred_velocity(pos, self.speed, state.dt_s)
         orca_velocities(
             idx,
             state.positions,
