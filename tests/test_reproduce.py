@@ -53,3 +53,24 @@ def test_social_section_pools_the_suite_and_lists_failures(tmp_path: Path) -> No
     assert "| baseline:go-to-goal | 2 | 6 |" in text
     assert "| frontal-single-unaware |" in text and "| static-clutter |" in text
     assert "Failed episodes of `baseline:go-to-goal`" in text and "1000000 (collision)" in text
+
+
+def test_learning_curves_plot_one_panel_per_run_against_wall_clock(tmp_path: Path) -> None:
+    from risknav.evaluation.reproduce import _curve_columns, plot_learning_curve
+
+    header = ["timesteps", "wall_s", "train_success_recent", "validate_s", "gen-900000", "gen-900001"]
+    header += ["train", "gen_mean", "score"]
+    # a run across crowds plots the preset means, the fixed scenarios and the score, not every room
+    assert _curve_columns(header) == ["train", "gen_mean", "score"]
+    assert _curve_columns(["timesteps", "wall_s", "crossing-20", "score"]) == ["crossing-20"]
+    csvs = []
+    for seed in (0, 1):
+        f = tmp_path / f"run{seed}" / "validation.csv"
+        f.parent.mkdir()
+        f.write_text(
+            ",".join(header) + "\n" + "30000,600,0.4,30,1,0,0.5,0.5,0.5\n60000,1300,0.7,30,1,1,0.9,1,0.9\n"
+        )
+        csvs.append(f)
+    out = plot_learning_curve(csvs, tmp_path / "curve.png")
+    assert out is not None and out.stat().st_size > 1000
+    assert plot_learning_curve([tmp_path / "missing.csv"], tmp_path / "none.png") is None
