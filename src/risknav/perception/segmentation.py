@@ -156,6 +156,7 @@ class SegmentBuffers:
         self._angles = (0.0, 0.0)
         self.cos = np.zeros(0)
         self.sin = np.zeros(0)
+        self.checked: tuple[float, float, float, float] | None = None  # the last scan geometry that passed
 
     def fit(self, n_beams: int, angle_min: float, angle_inc: float) -> None:
         """Make room for a scan of ``n_beams`` beams; tabulate the beam directions."""
@@ -194,6 +195,31 @@ def segment_into(scan: Scan, params: FloatArray, buffers: SegmentBuffers) -> tup
     Returns ``(n_detections, n_walls)``, or ``None`` for a malformed scan (no detection).
     """
     ranges = scan.ranges_m
+    key = (scan.angle_min_rad, scan.angle_increment_rad, scan.range_min_m, scan.range_max_m)
+    try:
+        same = key == buffers.checked
+    except (TypeError, ValueError):  # array-valued fields: not a geometry seen before
+        same = False
+    if (
+        same
+        and type(ranges) is np.ndarray
+        and ranges.dtype == np.float64
+        and ranges.ndim == 1
+        and ranges.shape[0] == buffers.n_beams
+        and ranges.flags.c_contiguous
+    ):  # the same scan geometry as last time, already checked: straight to the kernel
+        return segment_kernel(  # type: ignore[no-any-return]
+            ranges,
+            buffers.cos,
+            buffers.sin,
+            key[1],
+            max(key[2], 1e-6),
+            key[3],
+            params,
+            buffers.det,
+            buffers.labels,
+            buffers.walls,
+        )
     if not (isinstance(ranges, np.ndarray) and ranges.dtype == np.float64 and ranges.flags.c_contiguous):
         try:
             ranges = np.ascontiguousarray(ranges, dtype=np.float64)
@@ -218,6 +244,10 @@ def segment_into(scan: Scan, params: FloatArray, buffers: SegmentBuffers) -> tup
     ):
         return None
     buffers.fit(ranges.shape[0], angle_min, angle_inc)
+    # remembered only as plain floats: NaN never equals itself and other types never take the fast path
+    buffers.checked = (
+        (angle_min, angle_inc, range_min, range_max) if all(type(v) is float for v in key) else None
+    )
     return segment_kernel(  # type: ignore[no-any-return]
         ranges,
         buffers.cos,

@@ -51,6 +51,7 @@ class World:
         self.contact_index = -1
         self.robot_at_fault = False
         self._circles = np.zeros((0, 3))
+        self._state: CrowdState | None = None  # the crowd models' view, refreshed each period
         self._rng = np.random.default_rng(0)  # replaced by the episode's generator in spawn()
 
     # ------------------------------------------------------------------------------------------ spawn
@@ -128,18 +129,34 @@ class World:
                 pos[i] = base[i] + rng.uniform(-j, j, 2) if attempt < 50 else base[i]
 
     def _crowd_state(self) -> CrowdState:
-        return CrowdState(
-            time_s=self.time_s,
-            dt_s=self.robot_cfg.dt_s,
-            positions=self.obstacle_positions,
-            velocities=self.obstacle_velocities,
-            radii=self.obstacle_radii,
-            active=self.obstacle_active,
-            walls=self.walls,
-            robot_position=self.robot_pose.position,
-            robot_velocity=self.robot_velocity_world(),
-            robot_radius_m=self.robot_cfg.radius_m,
-        )
+        """The models' view of this period. One record per world, refreshed in place (its robot arrays
+        are fresh each period): building a dataclass of ten fields every step costs more than the rest."""
+        p = self.robot_pose
+        v = self.robot_v
+        robot = np.array((p.x, p.y, v * math.cos(p.theta), v * math.sin(p.theta)))
+        st = self._state
+        if st is None:
+            st = self._state = CrowdState(
+                time_s=0.0,
+                dt_s=self.robot_cfg.dt_s,
+                positions=self.obstacle_positions,
+                velocities=self.obstacle_velocities,
+                radii=self.obstacle_radii,
+                active=self.obstacle_active,
+                walls=self.walls,
+                robot_position=robot[:2],
+                robot_velocity=robot[2:],
+                robot_radius_m=self.robot_cfg.radius_m,
+            )
+        st.time_s = self.time_s
+        st.positions = self.obstacle_positions
+        st.velocities = self.obstacle_velocities
+        st.radii = self.obstacle_radii
+        st.active = self.obstacle_active
+        st.walls = self.walls
+        st.robot_position = robot[:2]
+        st.robot_velocity = robot[2:]
+        return st
 
     def _draw_start_goal(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray, float]:
         s = self.scenario
