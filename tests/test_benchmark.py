@@ -76,3 +76,11 @@ def test_crowd_scaling_times_every_model() -> None:
     r = bench_crowd_scaling(models=("social-force", "orca"), counts=(4,), steps=20)
     assert [(row["model"], row["pedestrians"]) for row in r["rows"]] == [("social-force", 4), ("orca", 4)]
     assert all(row["update_us"] > 0 and row["ratio_to_reference"] > 0 for row in r["rows"])
+
+
+def test_benchmark_json_carries_a_machine_speed_yardstick() -> None:
+    from risknav.evaluation.benchmark import _machine, python_loop_s
+
+    assert 0 < python_loop_s(10_000) < python_loop_s(1_000_000)
+    machine = _machine()
+    assert machine["python_loop_s"] > 0 and {"platform", "numba", "numpy"} <= machine.keys()

@@ -165,13 +165,7 @@ def bench_sim(
         "base_scenario": BASE_SCENARIO,
         "timed_steps": steps,
         "pinned_cpu": cpu,
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "numba": numba.__version__,
-        },
+        "machine": _machine(),
         "raycast": raycast,
         "step": full,
     }
@@ -198,13 +192,25 @@ def model_crowd_scenario(motion: str, count: int) -> Scenario:
     )
 
 
-def _machine() -> dict[str, str]:
+def python_loop_s(n: int = 3_000_000) -> float:
+    """Seconds for a plain Python loop of ``n`` additions: a yardstick of how fast the core ran at the time
+    of a benchmark (shared virtual machines vary by 2x with the host's load; compare figures as ratios or
+    beside this number)."""
+    t0 = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i
+    return time.perf_counter() - t0
+
+
+def _machine() -> dict[str, Any]:
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": numba.__version__,
+        "python_loop_s": round(python_loop_s(), 3),
     }
 
 
