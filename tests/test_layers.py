@@ -24,7 +24,8 @@ LAYERS: dict[str, int] = {
     "agents": 5,
     "evaluation": 6,
     "ros": 6,
-    "cli": 7,
+    "studies": 7,
+    "cli": 8,
 }
 HEAVY = ("torch", "stable_baselines3")
 

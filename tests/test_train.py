@@ -148,3 +148,18 @@ def test_td3_learns_the_empty_arena(tmp_path: Path) -> None:
     run = train(cfg, runs_dir=tmp_path)
     best = json.loads((run / "best.json").read_text())
     assert best["empty"] >= 0.9, best
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "cause"),
+    [
+        ("k", 3, "k must be one of"),
+        ("cp", "half", "cp must be one of"),
+        ("perception", "radar", "perception"),
+        ("reward", "nice", "reward"),
+    ],
+)
+def test_config_checks_the_environment_settings_at_load(field: str, value: object, cause: str) -> None:
+    # a typo in a study's variant table fails when the config loads, not hours later in a worker
+    with pytest.raises(ConfigError, match=cause):
+        load_train_config(None, {field: value})

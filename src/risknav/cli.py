@@ -409,10 +409,18 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="pick a training run's best checkpoint on validation episodes",
         description="Re-score a run's checkpoints on held-out validation seeds and keep the best.",
     )
+    study = sub.add_parser(
+        "study",
+        help="a study: variants x seeds trained and evaluated, on Ray (SPEC 12)",
+        description="Train every variant x seed of a study config, evaluate each run's policy on the "
+        "study's suites, gather studies/<name>/summary.json; resumable; --report writes docs/studies.md.",
+    )
     if command == "train":
         _lazy(train, "risknav.agents.train_cli", "add_train_arguments", "run_train")
     elif command == "reproduce":
         _lazy(reproduce, "risknav.evaluation.reproduce", "add_arguments", "run")
+    elif command == "study":
+        _lazy(study, "risknav.studies.command", "add_arguments", "run")
     elif command == "select":
         _lazy(select, "risknav.evaluation.select", "add_arguments", "run")
     return parser

@@ -27,8 +27,10 @@ import numpy as np
 
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
-from risknav.config import VALIDATION_SEED, ConfigError, from_mapping
+from risknav.config import VALIDATION_SEED, ConfigError, ObservationConfig, from_mapping
 from risknav.env import CrowdNavEnv
+from risknav.env.crowd_nav_env import PERCEPTIONS
+from risknav.env.reward import REWARD_PRESETS
 from risknav.sim.generator import GENERATOR_PRESETS, GeneratorParams, room_prefix
 from risknav.sim.mix import ScenarioMix, validation_set
 from risknav.sim.scenario import Scenario
@@ -105,6 +107,12 @@ class TrainConfig:
             raise ValueError("scenarios and validation must be lists of names")
         if not 1 <= self.validation_rooms <= 1000:
             raise ValueError(f"validation_rooms must lie in [1, 1000], got {self.validation_rooms}")
+        # the environment's own checks, at load time rather than when the first env is built
+        ObservationConfig(k=self.k, cp=self.cp, scan_sectors=self.scan_sectors)
+        if self.perception not in PERCEPTIONS:
+            raise ValueError(f"perception must be one of {sorted(PERCEPTIONS)}, got {self.perception!r}")
+        if self.reward not in REWARD_PRESETS:
+            raise ValueError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {self.reward!r}")
 
     @property
     def mixed(self) -> bool:
@@ -227,6 +235,12 @@ def validate(policy: MlpPolicy, cfg: TrainConfig) -> dict[str, float]:
     return out
 
 
+def config_dict(cfg: TrainConfig) -> dict[str, Any]:
+    """The config as plain JSON data (tuples as lists, nested tables too), as ``run.json`` records it."""
+    data: dict[str, Any] = json.loads(json.dumps(asdict(cfg)))
+    return data
+
+
 def provenance(cfg: TrainConfig) -> dict[str, Any]:
     import gymnasium
     import stable_baselines3
@@ -243,7 +257,7 @@ def provenance(cfg: TrainConfig) -> dict[str, Any]:
     except (OSError, subprocess.SubprocessError):
         commit = ""
     return {
-        "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(cfg).items()},
+        "config": config_dict(cfg),
         "git_commit": commit,
         "command": " ".join(sys.argv),
         "versions": {
