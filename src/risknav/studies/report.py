@@ -144,15 +144,17 @@ def _direction(name: str, paper_diff: float, ours: Estimate) -> str:
 
 def paper_comparison(summary: dict[str, Any]) -> list[str]:
     """Ours on the v1 cells beside the paper's bars (means over the cells), with a verdict per line."""
-    scenarios = summary["suites"].get("v1")
+    v1 = set(summary["suites"].get("v1", ()))
+    scenarios = [f"{c}-{speed}" for c in V1_CELLS for speed in ("slow", "fast") if f"{c}-{speed}" in v1]
     groups = _by_variant(summary)
     if not scenarios:
         return ["The study did not evaluate the `v1` suite, which is the one the paper's numbers are for."]
     lines = [
-        "Success over the v1 cells (paper: mean of its bars, with a Wilson interval for its "
-        f"{PAPER_RUNS_PER_CELL} runs per cell; ours: mean over seeds with a t interval) and the in-range "
-        "social score (the paper's normalisation). The paper let robots drive through obstacles and still "
-        "count success, and its Jin et al. rows come from another setup (only success is comparable).",
+        "Success over the paper's ten v1 cells at both speeds (paper: mean of its bars, with a Wilson "
+        f"interval for its {PAPER_RUNS_PER_CELL} runs per cell; ours: mean over seeds with a t "
+        "interval) and the in-range social score (the paper's normalisation). The paper let robots drive "
+        "through obstacles and still count success, and its Jin et al. rows come from another setup "
+        "(only success is comparable).",
         "",
     ]
     ref_paper = _paper_value(PAPER_COUNTERPARTS[REFERENCE], V1_CELLS, "success_pct")
