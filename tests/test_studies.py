@@ -152,6 +152,34 @@ def test_resume_skips_finished_work(in_process: tuple[dict[str, Any], Layout], t
     assert _figures(summary) == _figures(in_process[0])  # same seed, same figures after the restart
 
 
+def test_a_failed_ray_task_is_named_and_the_others_finish(
+    in_process: tuple[dict[str, Any], Layout], ray_session: Any, tmp_path: Path
+) -> None:
+    from risknav.studies.runner import StudyError
+
+    root = tmp_path / "copy"
+    shutil.copytree(in_process[1].root, root)
+    study = load_study(root / "tiny.toml")
+    layout = Layout.of(study, root=root)
+    broken, fine = study.runs[0], study.runs[3]
+    layout.policy(broken).write_bytes(b"not a policy")
+    layout.eval_json(broken, SCENARIO).unlink()
+    layout.eval_json(fine, SCENARIO).unlink()
+    log: list[str] = []
+    with pytest.raises(StudyError, match=f"evaluate {broken.run_id} on {SCENARIO}: .*not a risknav policy"):
+        run_study(study, layout, workers=2, use_ray=True, log=log.append)
+    assert layout.eval_json(fine, SCENARIO).is_file() and not layout.eval_json(broken, SCENARIO).exists()
+    assert sum("evaluated" in line for line in log) == 1
+
+
+def test_dry_run_uses_the_figures_of_finished_tasks(in_process: tuple[dict[str, Any], Layout]) -> None:
+    from risknav.studies.command import dry_run
+
+    study = load_study(in_process[1].root / "tiny.toml")
+    text = dry_run(study, in_process[1], 2)
+    assert "estimate (measured by finished tasks)" in text and "4 done, 0 to do" in text
+
+
 def test_report_from_summary_alone(in_process: tuple[dict[str, Any], Layout], tmp_path: Path) -> None:
     summary_path = tmp_path / "summary.json"
     shutil.copyfile(in_process[1].study_dir / "summary.json", summary_path)  # no run folders beside it
@@ -193,6 +221,24 @@ def test_paper_comparison_sentences_follow_the_figures() -> None:
     assert "ours is lower: disagree." in disagree and "opposite direction: disagree." in disagree
 
 
+def test_k_plot_takes_the_variants_that_differ_only_in_k(tmp_path: Path) -> None:
+    from risknav.studies.plots import k_variants, plot_vs_k
+
+    summary = _v1_summary({"k1": [0.9, 0.95], "k8": [0.97, 0.99], "cp-ttc": [0.5, 0.6]})
+    for run in summary["runs"]:
+        k = 8 if run["variant"] == "k8" else 1
+        cp = "ttc" if run["variant"] == "cp-ttc" else "full"
+        run["config"] = {"k": k, "cp": cp, "reward": "paper", "perception": "lidar"}
+        for result in run["results"].values():
+            result["social_score"] = 90.0
+    summary["study"]["name"] = "synthetic"
+    assert k_variants(summary) == [(1, "k1"), (8, "k8")]
+    assert (
+        plot_vs_k(summary, tmp_path / "k.png") == tmp_path / "k.png"
+        and (tmp_path / "k.png").stat().st_size > 0
+    )
+
+
 def test_intervals_match_known_values() -> None:
     from scipy import stats as sps
 
@@ -223,6 +269,7 @@ def test_dry_run_of_the_paper_study(capsys: pytest.CaptureFixture[str]) -> None:
         ("seeds = [0, 1]\n", "share training env seeds"),
         ("suites = ['nope']\n", "unknown suite 'nope'"),
         ("eval_seed = 5\n", "eval_seed must be >= 1000000"),
+        ("[variants.mixed]\nscenarios = ['train']\nvalidation = ['crossing-20']\n", "variants.mixed"),
     ],
 )
 def test_bad_config_is_one_line_exit_2(

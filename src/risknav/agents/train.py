@@ -18,7 +18,6 @@ import platform
 import subprocess
 import sys
 import time
-import tomllib
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,7 @@ import numpy as np
 
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
-from risknav.config import VALIDATION_SEED, ConfigError, ObservationConfig, from_mapping
+from risknav.config import VALIDATION_SEED, ObservationConfig, from_mapping, read_toml
 from risknav.env import CrowdNavEnv
 from risknav.env.crowd_nav_env import PERCEPTIONS
 from risknav.env.reward import REWARD_PRESETS
@@ -143,12 +142,7 @@ def load_train_config(path: str | Path | None, overrides: dict[str, Any] | None 
     where = "train config"
     if path is not None:
         where = str(path)
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path)
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
     return from_mapping(TrainConfig, data, where)
 

@@ -128,5 +128,6 @@ def run(args: argparse.Namespace) -> int:
     summary = run_study(study, layout, workers=args.workers, address=args.ray_address)
     state = "complete" if summary["complete"] else "incomplete"
     print(f"summary ({state}): {layout.relative(layout.study_dir / 'summary.json')}")
-    print(f"report: risknav study --config {args.config} --report")
+    where = f" --study-dir {args.study_dir}" if args.study_dir else ""
+    print(f"report: risknav study --config {args.config}{where} --report")
     return 0

@@ -21,13 +21,18 @@ a one-line :class:`~risknav.config.ConfigError`, before any work starts.
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from risknav.agents.train import TrainConfig, config_dict, load_train_config
-from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError
+from risknav.agents.train import (
+    TrainConfig,
+    config_dict,
+    load_train_config,
+    training_mix,
+    validation_scenarios,
+)
+from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError, read_toml
 from risknav.sim.scenarios import get_scenario, suite
 
 _NAME = re.compile(r"[a-z0-9][a-z0-9_-]*")
@@ -181,15 +186,22 @@ def _check_seeds(runs: list[Run], where: str) -> None:
             )
 
 
+def _check_sources(cfg: TrainConfig, where: str) -> None:
+    """What training itself refuses before it writes anything (test scenarios in the training mix or the
+    validation set), refused here so a worker never starts a run that cannot go."""
+    try:
+        if cfg.mixed:
+            training_mix(cfg)
+        if cfg.validation_names is not None:
+            validation_scenarios(cfg, rooms=1)
+    except (ConfigError, ValueError, OSError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def load_study(path: str | Path) -> Study:
     """Read and check a study config; every problem is a one-line :class:`ConfigError`."""
     where = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{where}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{where}: not valid TOML ({exc})") from None
+    data = read_toml(path)
     unknown = sorted(set(data) - _TOP_KEYS)
     _need(
         not unknown,
@@ -225,6 +237,8 @@ def load_study(path: str | Path) -> Study:
         for seed in seeds:
             merged = {**shared, **overrides, "seed": seed, "exp_name": f"{name}-{variant}"}
             cfg = load_train_config(base, merged) if base else load_train_config(None, merged)
+            if seed == seeds[0]:
+                _check_sources(cfg, f"{where}: variants.{variant}")
             runs.append(Run(variant, seed, cfg))
     _check_seeds(runs, where)
     scenarios = _scenarios(

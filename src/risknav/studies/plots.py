@@ -55,6 +55,7 @@ def plot_vs_k(summary: dict[str, Any], path: Path) -> Path | None:
             ax.errorbar(
                 [k for k, _ in ks], mean, yerr=[lo, hi], marker="o", capsize=3, label=suite_name or "other"
             )
+        ax.set_ylim(0, 105)
         ax.set_xlabel("K (obstacle slots)")
         ax.set_ylabel(label)
         ax.set_xticks([k for k, _ in ks])
@@ -94,6 +95,7 @@ def plot_ablations(summary: dict[str, Any], path: Path) -> Path | None:
                 capsize=2,
                 label=suite_name or "other",
             )
+        ax.set_ylim(0, 105)
         ax.set_xticks(x, variants, rotation=20)
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3)
