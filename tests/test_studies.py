@@ -312,3 +312,18 @@ def test_missing_summary_is_one_line(tmp_path: Path) -> None:
         )["runs"]
         == []
     )
+
+
+def test_a_killed_training_resumes_only_from_a_checkpoint(tmp_path: Path) -> None:
+    from risknav.studies.tasks import _resumable
+
+    with_ckpt = tmp_path / "train__a__0__1"
+    without = tmp_path / "train__a__0__2"
+    for run_dir in (with_ckpt, without):
+        (run_dir / "checkpoints").mkdir(parents=True)
+        (run_dir / "run.json").write_text("{}")
+    (with_ckpt / "checkpoints" / "latest_model.zip").write_bytes(b"model")
+    assert _resumable(tmp_path) == with_ckpt
+    assert with_ckpt.is_dir() and not without.exists()  # an attempt without a checkpoint starts afresh
+    (with_ckpt / "checkpoints" / "latest_model.zip").unlink()
+    assert _resumable(tmp_path) is None and not with_ckpt.exists()
