@@ -83,7 +83,9 @@ def in_process(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any]
 @pytest.fixture(scope="module")
 def ray_session() -> Any:
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from risknav.studies.on_ray import start_local_ray
+
+    start_local_ray(2)  # what `--workers 2` starts, with its retries
     yield ray
     ray.shutdown()
 

@@ -15,7 +15,6 @@ study never leaves a half-written one and picks up with exactly the tasks that h
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -32,8 +31,9 @@ from risknav.studies.tasks import eval_task, train_task
 Log = Callable[[str], None]
 
 
-class StudyError(RuntimeError):
-    """A task of the study failed (the message names the task and the cause)."""
+class StudyError(ValueError):
+    """A task of the study failed (the message names the task and the cause); a ValueError, so the CLI
+    reports it on one line."""
 
 
 @dataclass(frozen=True)
@@ -144,12 +144,12 @@ class Store:
         )
 
 
-def _train_args(study: Study, layout: Layout, run: Run, local: bool) -> tuple[Any, ...]:
+def train_args(study: Study, layout: Layout, run: Run, local: bool) -> tuple[Any, ...]:
     scratch = str(layout.scratch(run)) if local else None
     return (run.run_id, run_config(run), study.select_episodes, study.select_min_steps, scratch)
 
 
-def _eval_args(study: Study, layout: Layout, run: Run, scenario: str, trained: Any) -> tuple[Any, ...]:
+def eval_args(study: Study, layout: Layout, run: Run, scenario: str, trained: Any) -> tuple[Any, ...]:
     name = layout.relative(layout.policy(run))
     return (run.run_id, trained, name, scenario, study.episodes, study.eval_seed, study.eval_max_steps)
 
@@ -159,69 +159,12 @@ def run_in_process(study: Study, layout: Layout, todo: Plan, store: Store) -> No
     """Every task in this process, one after the other: each run's training, then its evaluations."""
     trained: dict[str, dict[str, Any]] = {}
     for run in todo.train:
-        result = train_task(*_train_args(study, layout, run, local=True))
+        result = train_task(*train_args(study, layout, run, local=True))
         store.train_done(result)
         trained[run.run_id] = result
     for run, scenario in todo.evaluate:
         source = trained.get(run.run_id) or layout.policy(run).read_bytes()
-        store.eval_done(eval_task(*_eval_args(study, layout, run, scenario, source)))
-
-
-def run_on_ray(
-    study: Study, layout: Layout, todo: Plan, store: Store, workers: int, address: str | None
-) -> None:
-    """Every task on Ray (``cpus_per_task`` CPUs each): a local instance of ``workers`` task slots, or the
-    cluster at ``address``; a Ray session already started by the caller is used as it is. Evaluations
-    depend on their training task's result, so they start as soon as their own run is trained."""
-    import ray
-
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(
-                num_cpus=math.ceil(workers * study.cpus_per_task),
-                include_dashboard=False,
-                log_to_driver=False,
-            )
-        else:
-            ray.init(address=address, log_to_driver=False)
-        started = True
-    try:
-        remote_train = ray.remote(train_task).options(num_cpus=study.cpus_per_task, max_retries=0)
-        remote_eval = ray.remote(eval_task).options(num_cpus=study.cpus_per_task, max_retries=0)
-        kinds: dict[Any, tuple[str, str]] = {}
-        sources: dict[str, Any] = {}
-        for run in todo.train:
-            ref = remote_train.remote(*_train_args(study, layout, run, local=address is None))
-            kinds[ref] = ("train", run.run_id)
-            sources[run.run_id] = ref
-        for run, scenario in todo.evaluate:
-            if run.run_id not in sources:
-                sources[run.run_id] = ray.put(layout.policy(run).read_bytes())
-            ref = remote_eval.remote(*_eval_args(study, layout, run, scenario, sources[run.run_id]))
-            kinds[ref] = ("evaluate", f"{run.run_id} on {scenario}")
-        failures: list[str] = []
-        pending = list(kinds)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            kind, what = kinds[ready[0]]
-            try:
-                result = ray.get(ready[0])
-            except Exception as exc:  # noqa: BLE001 - a failed task must not stop the others
-                failures.append(f"{kind} {what}: {_cause(exc)}")
-                store.log(f"failed: {failures[-1]}")
-                continue
-            (store.train_done if kind == "train" else store.eval_done)(result)
-        if failures:
-            raise StudyError(f"{len(failures)} task(s) failed; first: {failures[0]} (rerun to retry them)")
-    finally:
-        if started:
-            ray.shutdown()
-
-
-def _cause(exc: BaseException) -> str:
-    cause = getattr(exc, "cause", None) or exc
-    return " ".join(f"{type(cause).__name__}: {cause}".split())[:300]
+        store.eval_done(eval_task(*eval_args(study, layout, run, scenario, source)))
 
 
 def run_study(
@@ -249,6 +192,8 @@ def run_study(
     ray_wanted = (workers > 1 or address is not None) if use_ray is None else use_ray
     if todo.train or todo.evaluate:
         if ray_wanted:
+            from risknav.studies.on_ray import run_on_ray
+
             run_on_ray(study, layout, todo, store, workers, address)
         else:
             run_in_process(study, layout, todo, store)
