@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium as gym
 import numba
@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.config import ConfigError, LidarConfig, ObservationConfig, RewardConfig, RobotConfig
-from risknav.env.observation import ObservationBuilder, TopK
+from risknav.env.observation import ObservationBuilder, Perception, TopK, command_from_action, observe
 from risknav.env.oracle import OraclePerception
 from risknav.env.reward import REWARD_PRESETS, PaperReward
 from risknav.risk.probability import ground_truth_risk
@@ -71,12 +71,6 @@ def pedestrian_clearance(
             dy = positions[i, 1] - y
             best = min(best, math.sqrt(dx * dx + dy * dy) - radii[i])
     return best
-
-
-class Perception(Protocol):
-    def reset(self) -> None: ...
-
-    def update(self, scan: Scan, ego: EgoState) -> TrackSet: ...
 
 
 def nominal_radius(scenario: Scenario) -> float:
@@ -198,9 +192,20 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: NDArray[np.float32]
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        return self.step_command(*self.action_to_command(action))
+
+    def step_command(
+        self, v_mps: float, w_radps: float
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """:meth:`step` with the command in physical units (what a ROS bridge receives on ``/cmd_vel``);
+        the command is clipped to the robot's limits, and a non-finite one is a ``ValueError``."""
         if self.outcome is not Outcome.RUNNING:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        v, w = self.action_to_command(action)
+        if not (math.isfinite(v_mps) and math.isfinite(w_radps)):
+            raise ValueError(f"command contains NaN or inf: v={v_mps}, w={w_radps}")
+        rc = self.robot_cfg
+        v = min(rc.max_v_mps, max(0.0, float(v_mps)))
+        w = min(rc.max_w_radps, max(-rc.max_w_radps, float(w_radps)))
         collided = self.world.step(v, w)
         self.steps += 1
         obs = self._observe()
@@ -258,14 +263,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def action_to_command(self, action: NDArray[np.float32]) -> tuple[float, float]:
         """Map a normalised action to ``(v, w)``; NaN or a wrong shape is a ``ValueError``."""
-        if np.shape(action) != (2,):
-            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
-        a0, a1 = float(action[0]), float(action[1])
-        if not (math.isfinite(a0) and math.isfinite(a1)):
-            raise ValueError(f"action contains NaN or inf: [{a0}, {a1}]")
-        a0, a1 = min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1))
-        rc = self.robot_cfg
-        return (a0 + 1.0) * 0.5 * rc.max_v_mps, a1 * rc.max_w_radps
+        return command_from_action(action, self.robot_cfg)
 
     def ego_state(self) -> EgoState:
         return self.world.ego_state()
@@ -273,8 +271,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _observe(self) -> NDArray[np.float32]:
         scan = self.world.scan()
         ego = self.world.ego_state()
-        tracks = self.perception.update(scan, ego)
-        obs, topk = self.builder.build(scan, ego, self.world.goal, tracks)
+        obs, tracks, topk = observe(self.perception, self.builder, scan, ego, self.world.goal)
         self.last_scan, self.last_tracks, self.last_topk = scan, tracks, topk
         return obs
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -102,6 +103,26 @@ def resample_ranges(
     out = np.full(n_beams, np.inf)
     out[valid] = ranges_m[idx[valid]]
     return out
+
+
+class Perception(Protocol):
+    """Scan (robot frame) plus odometry in, world-frame tracks out: the lidar pipeline or the oracle."""
+
+    def reset(self) -> None: ...
+
+    def update(self, scan: Scan, ego: EgoState) -> TrackSet: ...
+
+
+def command_from_action(action: NDArray[np.float32], robot: RobotConfig) -> tuple[float, float]:
+    """Map a normalised action in ``[-1, 1]^2`` to ``(v_mps, w_radps)``, shared by the env and the ROS
+    node so both send the same command; NaN or a wrong shape is a ``ValueError``."""
+    if np.shape(action) != (2,):
+        raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+    a0, a1 = float(action[0]), float(action[1])
+    if not (math.isfinite(a0) and math.isfinite(a1)):
+        raise ValueError(f"action contains NaN or inf: [{a0}, {a1}]")
+    a0, a1 = min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1))
+    return (a0 + 1.0) * 0.5 * robot.max_v_mps, a1 * robot.max_w_radps
 
 
 class ObservationBuilder:
@@ -207,3 +228,15 @@ class ObservationBuilder:
         )
         out = buf.astype(np.float32)
         return out, TopK(idx, cp[idx], cp)
+
+
+def observe(
+    perception: Perception, builder: ObservationBuilder, scan: Scan, ego: EgoState, goal_world: FloatArray
+) -> tuple[NDArray[np.float32], TrackSet, TopK]:
+    """One control step's observation: the scan through perception, then risk, top-K and scaling.
+
+    The env and the ROS node both call this, so the same scan and odometry give the same observation.
+    """
+    tracks = perception.update(scan, ego)
+    obs, topk = builder.build(scan, ego, goal_world, tracks)
+    return obs, tracks, topk
