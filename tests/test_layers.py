@@ -23,8 +23,8 @@ LAYERS: dict[str, int] = {
     "env": 4,
     "agents": 5,
     "evaluation": 6,
-    "ros": 6,
-    "cli": 7,
+    "ros": 7,  # above evaluation: the bridge records episodes and writes the evaluate JSON
+    "cli": 8,
 }
 HEAVY = ("torch", "stable_baselines3")
 

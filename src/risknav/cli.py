@@ -64,13 +64,24 @@ EXTRAS = {
     "ray": "cluster",
     "rclpy": "ros2",
 }
+ROS_MODULES = ("rclpy", "sensor_msgs", "geometry_msgs", "nav_msgs", "std_msgs", "builtin_interfaces")
+ROS1_HINT = (
+    "'risknav ros1' needs ROS 1 (rospy), from Debian: run scripts/install-ros1.sh VENV "
+    "(python3-rospy and the message packages, made visible to the virtual environment)"
+)
 # what a subcommand needs before it starts (checked up front, so no work is lost)
 COMMAND_NEEDS = {"train": ("torch", "stable_baselines3")}
 
 
 def missing_extra_message(module: str, command: str | None = None) -> str | None:
     """The one-line hint for a missing optional module, or None when no extra provides it."""
-    extra = EXTRAS.get(module.split(".")[0])
+    top = module.split(".")[0]
+    if command == "ros1" and top in ROS_MODULES + ("rospy", "rosmaster"):
+        return ROS1_HINT
+    if command == "ros2" and top in ROS_MODULES:
+        top = "rclpy"  # the message packages come with the same extra
+    module = top
+    extra = EXTRAS.get(module)
     if extra is None:
         return None
     what = f"'risknav {command}'" if command else "this"
@@ -252,6 +263,59 @@ def cmd_bench_perception(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_ros(args: argparse.Namespace) -> int:
+    from dataclasses import fields
+
+    generation = args.command
+    if args.ros == "demo":
+        from risknav.evaluation.tables import format_results
+        from risknav.ros.demo import run_demo
+
+        _check_output(args.json)
+        _import_middleware(generation)
+        result = run_demo(
+            generation,
+            args.policy,
+            args.scenario,
+            args.episodes,
+            args.seed,
+            max_steps=args.max_steps,
+            domain_id=getattr(args, "domain_id", None),
+            timeout_s=args.timeout_s,
+        )
+        if args.json:
+            write_json(args.json, result)
+        print(format_results([result]))
+        return 0
+    transport = _import_middleware(generation)
+    from risknav.ros.core import NodeSettings
+    from risknav.ros.topics import EXACT_SCAN_TOPIC, Topics
+
+    topics = Topics(args.scan_topic, args.odom_topic, args.goal_topic, args.cmd_vel_topic)
+    if args.ros == "node":
+        settings = NodeSettings(**{f.name: getattr(args, f.name) for f in fields(NodeSettings)})
+        return int(transport.run_node(settings, topics, args.lockstep, args.exact_scan_topic))
+    from risknav.ros.bridge import SimBridge
+
+    _check_output(args.json)
+    bridge = SimBridge(args.policy, args.scenario, args.episodes, args.seed, args.max_steps)
+    exact = EXACT_SCAN_TOPIC if args.exact_scan else ""
+    try:
+        transport.run_sim(bridge, topics, args.lockstep, exact, (args.odom_frame, args.base_frame))
+    except KeyboardInterrupt:
+        print("risknav: bridge stopped", file=sys.stderr)
+    if args.json and bridge.results:
+        write_json(args.json, bridge.result())
+    print(f"{len(bridge.results)} episodes: " + ", ".join(e.outcome for e in bridge.results))
+    return 0
+
+
+def _import_middleware(generation: str) -> Any:
+    import importlib
+
+    return importlib.import_module(f"risknav.ros.{generation}")
+
+
 def _lazy(parser: argparse.ArgumentParser, module: str, add: str, run: str) -> None:
     """Attach a subcommand another module implements; an import failure is a one-line error."""
     import importlib
@@ -293,6 +357,71 @@ def _policy_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help="cap every episode at this many steps (a capped episode is a timeout)",
     )
+
+
+def _ros_parser(sub: Any, generation: str) -> None:
+    from dataclasses import fields
+
+    from risknav.ros.core import NodeSettings
+
+    where = (
+        "ROS 2 (pip install 'risknav[ros2]')" if generation == "ros2" else "ROS 1 (scripts/install-ros1.sh)"
+    )
+    ros = sub.add_parser(
+        generation,
+        help=f"the policy on a robot through {where}: node, sim bridge, demo",
+        description=f"Run the policy as a {generation} node, the simulator as a stand-in robot, or both.",
+    )
+    rsub = ros.add_subparsers(dest="ros", required=True, metavar="WHAT")
+    node = rsub.add_parser(
+        "node",
+        help="the robot-side node: /scan, /odom, /goal_pose in, /cmd_vel out at 1/dt",
+        description="Subscribe scan, odometry and goal; publish velocity commands through the policy. "
+        "Every option is also a ROS parameter of the same name (underscores), which wins when set.",
+    )
+    for f in fields(NodeSettings):
+        default = f.default
+        node.add_argument(
+            "--" + f.name.replace("_", "-"), type=type(default), default=default, help=f"(default {default})"
+        )
+    node.add_argument(
+        "--lockstep", action="store_true", help="answer each scan+odometry pair once (for the sim bridge)"
+    )
+    node.add_argument("--exact-scan-topic", default="", help="lock-step: float64 ranges beside /scan")
+    sim = rsub.add_parser(
+        "sim",
+        help="the simulator as a stand-in robot: publishes /scan and /odom, steps on /cmd_vel",
+        description="Publish the simulator's scans and odometry and step on /cmd_vel, in real time or "
+        "lock-step (each step waits for its command); writes the evaluate JSON at the end.",
+    )
+    sim.add_argument("--policy", default="pretrained:k1", help="the policy whose observation settings to use")
+    sim.add_argument("--scenario", required=True, help="scenario name or .toml file")
+    sim.add_argument("--lockstep", action="store_true", help="wait for each command before stepping")
+    sim.add_argument("--exact-scan", action="store_true", help="also publish float64 ranges (lock-step)")
+    sim.add_argument("--odom-frame", default="odom")
+    sim.add_argument("--base-frame", default="base_scan")
+    for p in (node, sim):
+        p.add_argument("--scan-topic", default="/scan")
+        p.add_argument("--odom-topic", default="/odom")
+        p.add_argument("--goal-topic", default="/goal_pose")
+        p.add_argument("--cmd-vel-topic", default="/cmd_vel")
+    demo = rsub.add_parser(
+        "demo",
+        help="bridge + node as two processes, lock-step episodes, the evaluate JSON",
+        description="Start the bridge and the node, run seeded episodes in lock-step through the "
+        "middleware and write the same JSON as 'risknav evaluate'.",
+    )
+    demo.add_argument("--policy", default="pretrained:k1", help="pretrained:NAME or a policy file")
+    demo.add_argument("--scenario", required=True, help="scenario name or .toml file")
+    demo.add_argument("--timeout-s", type=float, default=3600.0, help="give up after this long")
+    if generation == "ros2":
+        demo.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default from the pid)")
+    for p in (sim, demo):
+        p.add_argument("--episodes", type=_positive, default=10, help="episodes (default 10)")
+        p.add_argument("--seed", type=_seed, default=EVAL_SEED, help="episode i uses seed SEED+i")
+        p.add_argument("--max-steps", type=_positive, default=None, help="cap every episode")
+        p.add_argument("--json", metavar="FILE", help="write the evaluate JSON here")
+    ros.set_defaults(func=cmd_ros)
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -397,6 +526,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--dropout", type=float, default=0.05, help="beam dropout fraction (default 0.05)")
     p.add_argument("--json", metavar="FILE", help="write the figures here (a list for several runs)")
     p.set_defaults(func=cmd_bench_perception)
+
+    for generation in ("ros2", "ros1"):
+        _ros_parser(sub, generation)
 
     train = sub.add_parser("train", help="train a TD3 policy", description="Train a TD3 policy.")
     reproduce = sub.add_parser(
