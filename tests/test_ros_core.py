@@ -1,0 +1,193 @@
+"""The robot side without ROS: scan conforming, malformed input, watchdog, and equivalence with the env."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from risknav.agents.policy import load_policy
+from risknav.config import LidarConfig
+from risknav.env.crowd_nav_env import nominal_radius
+from risknav.evaluation.rollout import make_env
+from risknav.ros.core import (
+    MalformedScan,
+    NavigationCore,
+    NodeSettings,
+    ScanInput,
+    Watchdog,
+    conform_scan,
+    quaternion_from_yaw,
+    yaw_from_quaternion,
+)
+from risknav.ros.lockstep import GoalInput, LockstepInbox, OdomInput
+
+pytestmark = pytest.mark.timeout(120)
+LIDAR = LidarConfig()
+
+
+def _msg(
+    ranges: np.ndarray,
+    angle_min: float = 0.0,
+    inc: float | None = None,
+    rmin: float = 0.105,
+    rmax: float = 0.6,
+) -> ScanInput:
+    inc = 2 * math.pi / ranges.shape[0] if inc is None else inc
+    return ScanInput(ranges, angle_min, angle_min + (ranges.shape[0] - 1) * inc, inc, rmin, rmax)
+
+
+def test_policy_layout_is_kept_bit_for_bit_even_with_float32_angles() -> None:
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(0.11, 0.59, 360)
+    inc32 = float(np.float32(2 * math.pi / 360))
+    out = conform_scan(_msg(ranges, 0.0, inc32), LIDAR).scan
+    assert np.array_equal(out.ranges_m, ranges)
+    assert out.angle_min_rad == 0.0 and out.angle_increment_rad == 2 * math.pi / 360
+
+
+def test_lds01_scan_is_clipped_and_resampled() -> None:
+    # 720 beams from -pi, range 0.12-3.5 m, zeros for no return: one obstacle 0.4 m straight ahead
+    n = 720
+    angles = -math.pi + 2 * math.pi * np.arange(n) / n
+    ranges = np.full(n, 2.0)
+    ranges[np.abs(angles) < 0.05] = 0.4
+    ranges[::7] = 0.0
+    out = conform_scan(_msg(ranges, -math.pi, rmin=0.12, rmax=3.5), LIDAR).scan
+    assert out.n_beams == 360
+    assert out.ranges_m[0] == pytest.approx(0.4) and out.ranges_m[1] == pytest.approx(0.4)
+    assert np.isinf(out.ranges_m[90])  # 2.0 m lies beyond the policy's 0.6 m
+    assert np.all(np.isinf(out.ranges_m) | (out.ranges_m == 0.4))  # zeros read as no return
+
+
+def test_clockwise_scan_is_mirrored() -> None:
+    ranges = np.full(360, np.inf)
+    ranges[90] = 0.3  # clockwise beam 90 points to the right (-90 degrees)
+    out = conform_scan(_msg(ranges, 0.0, -2 * math.pi / 360), LIDAR).scan
+    assert out.ranges_m[270] == 0.3 and np.count_nonzero(np.isfinite(out.ranges_m)) == 1
+
+
+@pytest.mark.parametrize(
+    ("ranges", "why"),
+    [
+        (np.full(360, np.nan), "NaN or negative"),
+        (np.full(360, -0.3), "NaN or negative"),
+        (np.full(360, np.inf), "no valid return"),
+        (np.zeros(0), "empty"),
+    ],
+)
+def test_malformed_scans_raise_with_the_reason(ranges: np.ndarray, why: str) -> None:
+    with pytest.raises(MalformedScan, match=why):
+        conform_scan(_msg(ranges) if ranges.size else ScanInput(ranges, 0, 1, 0.1, 0.1, 1), LIDAR)
+
+
+def test_wrong_length_and_bad_angles_are_malformed() -> None:
+    msg = _msg(np.full(300, 0.5))
+    wrong = ScanInput(msg.ranges_m, 0.0, 2 * math.pi * 359 / 360, 2 * math.pi / 360, 0.1, 1.0)
+    with pytest.raises(MalformedScan, match="wrong length"):
+        conform_scan(wrong, LIDAR)
+    with pytest.raises(MalformedScan, match="bad angles"):
+        conform_scan(ScanInput(np.full(10, 0.5), 0.0, 1.0, 0.0, 0.1, 1.0), LIDAR)
+
+
+def test_a_few_nan_beams_are_cleaned_with_a_warning() -> None:
+    ranges = np.full(360, 0.5)
+    ranges[:5] = np.nan
+    got = conform_scan(_msg(ranges), LIDAR)
+    assert got.warning is not None and "5 of 360" in got.warning
+    assert np.all(np.isinf(got.scan.ranges_m[:5]))
+
+
+def _core(**kw: object) -> NavigationCore:
+    return NavigationCore(NodeSettings(**kw))  # type: ignore[arg-type]
+
+
+def test_malformed_scan_gives_a_zero_command_and_a_warning_never_an_exception() -> None:
+    core = _core()
+    assert core.set_goal(1.0, 0.0, "odom") is None
+    core.on_odometry(0.0, 0.0, 0.0, 0.1, 0.0, now_s=0.0)
+    for bad in (np.full(360, np.nan), np.full(360, -1.0), np.full(360, np.inf), np.full(17, 0.4)):
+        warning = core.on_scan(ScanInput(bad, 0.0, 2 * math.pi * 359 / 360, 2 * math.pi / 360, 0.1, 3.5), 0.0)
+        assert warning is not None and warning.startswith("malformed scan")
+        cmd = core.command(0.01)
+        assert (cmd.v_mps, cmd.w_radps, cmd.status) == (0.0, 0.0, "malformed")
+
+
+def test_watchdog_stops_when_scans_or_odometry_go_stale() -> None:
+    dog = Watchdog(0.5, 0.4)
+    assert dog.stale_reason(0.0) == "no scan yet"
+    dog.scan_received(0.0)
+    dog.odom_received(0.0)
+    assert dog.stale_reason(0.39) is None
+    assert "odometry stale" in str(dog.stale_reason(0.45))
+    dog.odom_received(0.45)
+    assert "scan stale" in str(dog.stale_reason(0.51))
+    core = _core()
+    core.set_goal(1.0, 0.0, "")
+    core.on_scan(_msg(np.full(360, 0.5)), 0.0)
+    core.on_odometry(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert core.command(0.1).status == "drive"
+    cmd = core.command(0.1 + 0.5 + 0.01)
+    assert (cmd.v_mps, cmd.w_radps, cmd.status) == (0.0, 0.0, "stale")
+
+
+def test_goal_in_another_frame_is_refused_and_arrival_stops() -> None:
+    core = _core(goal_tolerance_m=0.2)
+    assert "not the odom frame" in str(core.set_goal(1.0, 0.0, "map"))
+    core.set_goal(0.1, 0.0, "odom")
+    core.on_scan(_msg(np.full(360, 0.5)), 0.0)
+    core.on_odometry(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    cmd = core.command(0.0)
+    assert cmd.status == "arrived" and cmd.v_mps == 0.0 and core.arrived
+
+
+def test_yaw_round_trip() -> None:
+    for theta in np.linspace(-math.pi + 1e-9, math.pi, 101):
+        assert yaw_from_quaternion(*quaternion_from_yaw(float(theta))) == pytest.approx(theta, abs=1e-15)
+
+
+def test_core_gives_the_envs_command_step_for_step() -> None:
+    """The same scan and odometry give the command the in-process policy gives (bit for bit)."""
+    policy = load_policy("pretrained:k1")
+    env = make_env(policy, "crossing-20")
+    obs, _ = env.reset(seed=1_000_003)
+    # the simulated laser reaches 0.6 m only: a scan without returns is normal there (the demo does the same)
+    settings = NodeSettings(obstacle_radius_m=nominal_radius(env.scenario), min_valid_returns=0)
+    core = NavigationCore(settings, policy)
+    goal = env.world.goal
+    core.set_goal(float(goal[0]), float(goal[1]), "odom")
+    inc32 = float(np.float32(2 * math.pi / 360))
+    for step in range(60):
+        scan, w = env.last_scan, env.world
+        assert scan is not None
+        msg = ScanInput(scan.ranges_m, 0.0, 359 * inc32, inc32, 0.105, 0.6, stamp_ns=step)
+        assert core.on_scan(msg, 0.0) is None
+        p = w.robot_pose
+        yaw = yaw_from_quaternion(*quaternion_from_yaw(p.theta))
+        core.on_odometry(p.x, p.y, yaw, w.robot_v, w.robot_w, 0.0)
+        cmd = core.command(0.0, check_watchdog=False)
+        expected = env.action_to_command(policy.act(obs))
+        assert (cmd.v_mps, cmd.w_radps) == expected, f"step {step}"
+        obs, _, terminated, truncated, _ = env.step_command(cmd.v_mps, cmd.w_radps)
+        if terminated or truncated:
+            break
+
+
+def test_lockstep_inbox_pairs_by_order_and_waits_for_the_episode_goal() -> None:
+    inbox = LockstepInbox(exact_ranges=True)
+    exact = np.full(360, 0.1 + 1e-12)
+    scan = _msg(exact.astype(np.float32).astype(np.float64))
+    inbox.scans.append(scan)
+    inbox.odoms.append(OdomInput(0, 0, 0, 0, 0))
+    inbox.exacts.append(exact)
+    assert inbox.next_step() is None  # a first step needs its goal
+    inbox.goals.append(GoalInput(1.0, 0.0, "odom"))
+    step = inbox.next_step()
+    assert step is not None and step.goal is not None and step.warning is None
+    assert np.array_equal(step.scan.ranges_m, exact)  # the exact ranges replace the float32 ones
+    inbox.scans.append(ScanInput(scan.ranges_m, 0, scan.angle_max_rad, scan.angle_increment_rad, 0.1, 0.6, 5))
+    inbox.odoms.append(OdomInput(0, 0, 0, 0, 0, 5))
+    inbox.exacts.append(np.full(360, 0.3))  # does not round to the scan: refused with a warning
+    step = inbox.next_step()
+    assert step is not None and step.goal is None and "do not round" in str(step.warning)
