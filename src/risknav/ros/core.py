@@ -122,9 +122,10 @@ def conform_scan(
         raise MalformedScan(f"{n_invalid} of {ranges.shape[0]} beams are NaN or negative")
     with np.errstate(invalid="ignore"):
         no_return = invalid | (ranges < msg.range_min_m) | (ranges > msg.range_max_m)
-        no_return |= ranges > lidar.range_max_m
+    # a blind sensor is judged on its own range: walls at 2 m are returns, if beyond the policy's l_max
+    n_valid = ranges.shape[0] - int(np.count_nonzero(no_return))
+    no_return |= ranges > lidar.range_max_m
     ranges[no_return] = np.inf
-    n_valid = int(np.count_nonzero(np.isfinite(ranges)))
     if n_valid < min_valid_returns:
         raise MalformedScan(f"no valid return in {ranges.shape[0]} beams (is the sensor blind?)")
     amin, inc = msg.angle_min_rad, msg.angle_increment_rad

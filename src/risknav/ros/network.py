@@ -22,7 +22,6 @@ def ros2_environment(domain_id: int, base: dict[str, str] | None = None) -> dict
     env.update(
         RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
         FASTDDS_DEFAULT_PROFILES_FILE=str(FASTDDS_PROFILE),
-        FASTRTPS_DEFAULT_PROFILES_FILE=str(FASTDDS_PROFILE),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         ROS_DOMAIN_ID=str(domain_id),
     )

@@ -7,6 +7,7 @@ watchdog stops the robot; lock-step: one command per complete step, see :mod:`ri
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 
@@ -41,7 +42,7 @@ class NodeLogic:
     def warn(self, text: str | None) -> None:
         if text is None:
             return
-        key = text.split(":")[0]
+        key = re.sub(r"[-+.\d]+", "#", text)  # one key per kind of warning, whatever its numbers
         now = self.clock()
         if now - self._last_logged.get(key, -1e9) >= WARNING_PERIOD_S:
             self._last_logged[key] = now

@@ -58,7 +58,10 @@ def run_node(settings: NodeSettings, topics: Topics, lockstep: bool, exact_scan_
     lock = threading.Lock()  # rospy runs each subscription's callbacks in its own thread
 
     def write(level: str, text: str) -> None:
-        (rospy.logwarn if level == "warning" else rospy.loginfo)(text)
+        if level == "warning":
+            rospy.logwarn(text)
+        else:
+            rospy.loginfo(text)
 
     logic = NodeLogic(
         core,

@@ -66,7 +66,10 @@ def run_node(settings: NodeSettings, topics: Topics, lockstep: bool, exact_scan_
         log = node.get_logger()
 
         def write(level: str, text: str) -> None:
-            (log.warning if level == "warning" else log.info)(text)
+            if level == "warning":  # rclpy binds a severity to each call site: one site per severity
+                log.warning(text)
+            else:
+                log.info(text)
 
         logic = NodeLogic(
             core,
