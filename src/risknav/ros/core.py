@@ -254,6 +254,23 @@ class NavigationCore:
         """The control period (s): the policy's step."""
         return self.robot.dt_s
 
+    def warm_up(self) -> None:
+        """Compute one command on a synthetic scan with throw-away perception, before any real data.
+
+        The first scan otherwise compiles the numba kernels (seconds on a loaded machine), during which a
+        single-threaded node can neither answer nor run its watchdog. Nothing of this core's state changes.
+        """
+        n = self.lidar.n_beams
+        ranges = np.full(n, np.inf)
+        ranges[: n // 8] = 0.5 * self.lidar.range_max_m  # something to segment, track and rank
+        scan = Scan(ranges, 0.0, 2 * math.pi / n, self.lidar.range_min_m, self.lidar.range_max_m)
+        ego = EgoState(Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, self.robot.radius_m)
+        perception = LidarPerception(self.perception.config, dt_s=self.settings.scan_period_s)
+        goal = np.array([1.0, 0.0])
+        for _ in range(2):  # the second call runs the tracker's update path too
+            obs, _, _ = observe(perception, self.builder, scan, ego, goal)
+        command_from_action(self.policy.act(obs), self.robot)
+
     def reset(self) -> None:
         """Forget the tracks (a new episode, or a jump back in time)."""
         self.perception.reset()

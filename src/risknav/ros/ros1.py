@@ -53,6 +53,7 @@ def run_node(settings: NodeSettings, topics: Topics, lockstep: bool, exact_scan_
     stop = _start("risknav_node")
     values = {f.name: rospy.get_param("~" + f.name, getattr(settings, f.name)) for f in fields(settings)}
     core = NavigationCore(replace(settings, **values))
+    core.warm_up()  # compile before subscribing: the first scan is answered at once
     cmd_pub = rospy.Publisher(topics.cmd_vel, Twist, queue_size=QUEUE, tcp_nodelay=True)
     arrived_pub = rospy.Publisher(topics.goal_reached, Bool, queue_size=10)
     lock = threading.Lock()  # rospy runs each subscription's callbacks in its own thread

@@ -61,6 +61,7 @@ def run_node(settings: NodeSettings, topics: Topics, lockstep: bool, exact_scan_
     node = Node("risknav_node")
     try:
         core = NavigationCore(_parameters(node, settings))
+        core.warm_up()  # compile before subscribing: the first scan is answered at once
         cmd_pub = node.create_publisher(Twist, topics.cmd_vel, COMMAND_QOS)
         arrived_pub = node.create_publisher(Bool, topics.goal_reached, COMMAND_QOS)
         log = node.get_logger()
