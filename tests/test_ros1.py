@@ -1,0 +1,53 @@
+"""ROS 1 for real: a master on 127.0.0.1 at a free port per test (in-process), node, bridge and a probe
+robot as subprocesses advertising 127.0.0.1."""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from risknav.ros.demo import ros1_master
+from risknav.ros.network import ros1_environment
+from ros_harness import (
+    Processes,
+    check_demo_equals_evaluate,
+    check_drive_watchdog_sigterm,
+    check_malformed,
+    check_missing_middleware,
+)
+
+if importlib.util.find_spec("rospy") is None or importlib.util.find_spec("rosmaster") is None:
+    pytest.skip("ROS 1 not installed: bash scripts/install-ros1.sh .venv", allow_module_level=True)
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with ros1_master() as port:
+        p = Processes(ros1_environment(port), tmp_path)
+        try:
+            yield p
+        finally:
+            p.stop_all()
+
+
+@pytest.mark.timeout(180)
+def test_node_drives_stops_on_stale_scans_and_on_sigterm(procs: Processes) -> None:
+    check_drive_watchdog_sigterm(procs, "ros1")
+
+
+@pytest.mark.timeout(180)
+def test_malformed_scans_give_zero_and_a_warning(procs: Processes) -> None:
+    check_malformed(procs, "ros1")
+
+
+@pytest.mark.timeout(360)
+def test_demo_equals_in_process_evaluate() -> None:
+    check_demo_equals_evaluate("ros1")
+
+
+@pytest.mark.timeout(60)
+def test_missing_middleware_is_one_line_exit_2() -> None:
+    check_missing_middleware("ros1", "rospy", "install-ros1.sh")
