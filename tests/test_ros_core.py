@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -191,3 +192,42 @@ def test_lockstep_inbox_pairs_by_order_and_waits_for_the_episode_goal() -> None:
     inbox.exacts.append(np.full(360, 0.3))  # does not round to the scan: refused with a warning
     step = inbox.next_step()
     assert step is not None and step.goal is None and "do not round" in str(step.warning)
+
+
+def test_warm_up_leaves_the_core_as_it_was() -> None:
+    """A warmed-up core gives exactly the commands of a cold one (the warm-up uses its own perception)."""
+    settings = NodeSettings()
+    cold, warm = NavigationCore(settings), NavigationCore(settings)
+    warm.warm_up()
+    rng = np.random.default_rng(3)
+    for core in (cold, warm):
+        core.set_goal(2.0, 0.5, "odom")
+    for i in range(6):
+        ranges = np.where(rng.random(360) < 0.1, 0.3 + 0.2 * rng.random(360), np.inf)
+        for core in (cold, warm):
+            core.on_scan(_msg(ranges), 0.15 * i)
+            core.on_odometry(0.02 * i, 0.0, 0.01 * i, 0.1, 0.05, 0.15 * i)
+        assert cold.command(0.15 * i) == warm.command(0.15 * i)
+    assert len(cold.tracks) > 0
+    assert np.array_equal(cold.tracks.positions_world, warm.tracks.positions_world)
+
+
+def test_ros_figures_in_the_doc_match_the_json() -> None:
+    from pathlib import Path
+
+    from risknav.ros.figures import format_demo_table, format_latency_table
+
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "ros.md").read_text(encoding="utf-8")
+    assert format_demo_table(root / "benchmarks" / "results" / "ros_demo") in doc
+    latency = json.loads((root / "benchmarks" / "results" / "ros.json").read_text(encoding="utf-8"))
+    assert format_latency_table(latency) in doc
+
+
+def test_latency_summary() -> None:
+    from risknav.ros.figures import latency_summary
+
+    s = latency_summary([0.001 * i for i in range(1, 101)])
+    assert (s["median_ms"], s["p95_ms"], s["max_ms"], s["n"]) == pytest.approx((50.0, 95.0, 100.0, 100))
+    with pytest.raises(ValueError):
+        latency_summary([])

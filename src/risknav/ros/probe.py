@@ -25,6 +25,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -201,7 +202,7 @@ class Ros1Link(Link):
         return all(p.get_num_connections() > 0 for p in pubs) and self.cmd_sub.get_num_connections() > 0
 
     def node_gone(self) -> bool:
-        return self.cmd_sub.get_num_connections() == 0
+        return int(self.cmd_sub.get_num_connections()) == 0
 
     def publish(self, ranges: list[float] | None, stamp_ns: int) -> None:
         scan_type, odom_type, _ = self.types
@@ -290,10 +291,14 @@ class Script:
             self._stamp_ns += int(PUBLISH_PERIOD_S * 1e9)
             sent = time.monotonic()
             self.link.publish(ranges, self._stamp_ns)
-            if not self.link.wait_until(lambda c=count: len(self.link.commands) > c, 30.0):
+            if not self.link.wait_until(partial(_more_than, self.link.commands, count), 30.0):
                 raise TimeoutError(f"no command for lock-step step {i} within 30 s")
             latencies.append(self.link.commands[count][0] - sent)
         self.record["latencies_s"] = latencies
+
+
+def _more_than(items: list[Any], count: int) -> bool:
+    return len(items) > count
 
 
 def main(argv: list[str] | None = None) -> int:
