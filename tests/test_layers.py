@@ -23,7 +23,7 @@ LAYERS: dict[str, int] = {
     "env": 4,
     "agents": 5,
     "evaluation": 6,
-    "ros": 6,
+    "ros": 7,  # above evaluation: the bridge records episodes and writes the evaluate JSON
     "studies": 7,
     "cli": 8,
 }
