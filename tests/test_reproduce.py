@@ -74,3 +74,20 @@ def test_learning_curves_plot_one_panel_per_run_against_wall_clock(tmp_path: Pat
     out = plot_learning_curve(csvs, tmp_path / "curve.png")
     assert out is not None and out.stat().st_size > 1000
     assert plot_learning_curve([tmp_path / "missing.csv"], tmp_path / "none.png") is None
+
+
+def test_typical_failure_is_the_crowd_policys_weakest_social_scenario() -> None:
+    from risknav.evaluation.reproduce import typical_failure
+
+    def row(scenario: str, success: float, policy: str = "pretrained:crowd") -> dict[str, object]:
+        return {"policy": policy, "scenario": scenario, "success_rate": success}
+
+    results = [
+        row("doorway", 0.9),
+        row("blind-corner", 0.7),
+        row("crossing-20", 0.1),
+        row("doorway", 0.0, "x"),
+    ]
+    assert typical_failure(results) == [("pretrained:crowd", "blind-corner", "failure")]
+    assert typical_failure([row("doorway", 1.0)]) == []
+    assert typical_failure([]) == []

@@ -252,14 +252,27 @@ HIGHLIGHTS = (
 )
 
 
+TYPICAL_FAILURE_POLICY = "pretrained:crowd"
+
+
+def typical_failure(results: list[dict[str, Any]]) -> list[tuple[str, str, str]]:
+    """The crowd policy's weakest social scenario (lowest success, ties by name), for a GIF of how it
+    still fails; nothing when it has no social results or never fails."""
+    mine = [r for r in results if r["policy"] == TYPICAL_FAILURE_POLICY and r["scenario"] in SOCIAL_TESTS]
+    worst = min(mine, key=lambda r: (r["success_rate"], r["scenario"]), default=None)
+    if worst is None or worst["success_rate"] >= 1.0:
+        return []
+    return [(TYPICAL_FAILURE_POLICY, worst["scenario"], "failure")]
+
+
 def render_highlights(results: list[dict[str, Any]], img: Path) -> list[tuple[str, Path, str]]:
-    """GIFs of two telling episodes, chosen from the results: the paper policy's first failure in crossing
-    traffic that does not see the robot, and the privileged planner's first success in the densest
-    replayed scene."""
+    """GIFs of telling episodes, chosen from the results: the paper policy's first failure in crossing
+    traffic that does not see the robot, the privileged planner's first success in the densest replayed
+    scene, and the crowd policy's first failure in its weakest social scenario."""
     from risknav.evaluation.video import render_episode
 
     out = []
-    for policy, scenario, want in HIGHLIGHTS:
+    for policy, scenario, want in (*HIGHLIGHTS, *typical_failure(results)):
         r = next((r for r in results if r["policy"] == policy and r["scenario"] == scenario), None)
         if r is None:
             continue
