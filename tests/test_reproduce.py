@@ -91,3 +91,10 @@ def test_typical_failure_is_the_crowd_policys_weakest_social_scenario() -> None:
     assert typical_failure(results) == [("pretrained:crowd", "blind-corner", "failure")]
     assert typical_failure([row("doorway", 1.0)]) == []
     assert typical_failure([]) == []
+
+
+def test_learning_curve_panels_are_named_after_the_run() -> None:
+    from risknav.evaluation.reproduce import _run_label
+
+    assert _run_label(Path("src/risknav/agents/pretrained/crowd-seed1_validation.csv")) == "crowd-seed1"
+    assert _run_label(Path("runs/mix__crowd__0__20261216/validation.csv")) == "mix__crowd__0__20261216"

@@ -338,6 +338,12 @@ def _curve_columns(header: list[str]) -> list[str]:
     return [c for c in cols if c != "score"]
 
 
+def _run_label(validation_csv: Path) -> str:
+    """``pretrained/crowd_validation.csv`` -> ``crowd``; a run folder's ``validation.csv`` -> the folder."""
+    stem = validation_csv.stem.removesuffix("_validation")
+    return stem if stem != "validation" else validation_csv.parent.name
+
+
 def plot_learning_curve(validation_csvs: Path | list[Path], path: Path) -> Path | None:
     """Validation success against wall-clock minutes of training, one panel per run (seeds side by side)."""
     csvs = [validation_csvs] if isinstance(validation_csvs, Path) else list(validation_csvs)
@@ -361,9 +367,7 @@ def plot_learning_curve(validation_csvs: Path | list[Path], path: Path) -> Path 
         for key in _curve_columns(list(rows[0])):
             ax.plot(minutes, [100 * float(r[key]) for r in rows], marker=".", label=key)
         ax.set_xlabel("wall-clock minutes of training")
-        ax.set_title(
-            f"{f.parent.name or f.name}: {rows[-1]['timesteps']} steps in {minutes[-1]:.0f} min", fontsize=8
-        )
+        ax.set_title(f"{_run_label(f)}: {rows[-1]['timesteps']} steps in {minutes[-1]:.0f} min", fontsize=8)
         ax.set_ylim(0, 102)
         ax.legend(fontsize=7)
     axes[0][0].set_ylabel("success % (validation seeds)")
