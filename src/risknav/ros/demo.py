@@ -35,18 +35,45 @@ def stop_process(proc: subprocess.Popen[Any], grace_s: float = 5.0) -> int:
     return int(proc.returncode)
 
 
-@contextmanager
-def ros1_master(port: int | None = None) -> Iterator[int]:
-    """A ROS 1 master on 127.0.0.1 (a free port unless given), in this process, for the block."""
-    import rosmaster.master
+# the master runs in a process of its own: its XML-RPC threads outlive ``Master.stop()`` and kept a
+# pytest process that hosted one from exiting
+_MASTER = """
+import signal, sys, time
+import rosmaster.master
+master = rosmaster.master.Master(int(sys.argv[1]))
+master.start()
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+while True:
+    time.sleep(3600)
+"""
 
+
+def _port_open(port: int) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@contextmanager
+def ros1_master(port: int | None = None, timeout_s: float = 60.0) -> Iterator[int]:
+    """A ROS 1 master on 127.0.0.1 (a free port unless given) in a child process, for the block."""
     port = port or free_port()
-    master = rosmaster.master.Master(port)
-    master.start()
+    proc = subprocess.Popen([sys.executable, "-c", _MASTER, str(port)], env=ros1_environment(port))
     try:
+        deadline = time.monotonic() + timeout_s
+        while not _port_open(port):
+            if proc.poll() is not None:
+                raise RuntimeError(f"the ROS 1 master exited with code {proc.returncode} before it listened")
+            if time.monotonic() > deadline:
+                raise TimeoutError(
+                    f"the ROS 1 master did not listen on 127.0.0.1:{port} within {timeout_s} s"
+                )
+            time.sleep(0.1)
         yield port
     finally:
-        master.stop()
+        stop_process(proc)
 
 
 def _command(generation: str, *args: str) -> list[str]:
