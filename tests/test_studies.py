@@ -259,7 +259,12 @@ def test_dry_run_of_the_paper_study(capsys: pytest.CaptureFixture[str]) -> None:
     from risknav.sim.scenarios import SUITES
 
     evaluations = 30 * sum(len(names) for names in SUITES.values())
-    assert "training runs: 30 (0 done, 30 to do)" in out and f"evaluations: {evaluations} (0 done" in out
+    # the committed study folder may already hold finished runs: the plan counts them as done
+    runs_dir = ROOT / "studies" / "paper" / "runs"
+    trained = len(list(runs_dir.glob("*/train.json")))
+    evaluated = len(list(runs_dir.glob("*/eval/*.json")))
+    assert f"training runs: 30 ({trained} done, {30 - trained} to do)" in out
+    assert f"evaluations: {evaluations} ({evaluated} done, {evaluations - evaluated} to do)" in out
     assert "wall-clock with 1 worker" in out
 
 
