@@ -13,7 +13,7 @@ sudo=""
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -q
 $sudo apt-get install -y -q python3-rospy python3-sensor-msgs python3-geometry-msgs python3-nav-msgs \
-  python3-std-msgs python3-rosmaster
+  python3-std-msgs python3-rosmaster python3-roslaunch
 site="$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 echo "/usr/lib/python3/dist-packages" > "$site/zzz-risknav-ros1-debian.pth"
 "$py" -c 'from risknav.ros.ros1_path import prefer_debian_messages; prefer_debian_messages()

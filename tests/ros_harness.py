@@ -14,6 +14,7 @@ from typing import Any
 from risknav.config import EVALUATION_SEED, RobotConfig
 from risknav.evaluation.rollout import evaluate
 from risknav.ros.demo import run_demo, stop_process
+from risknav.ros.network import inet_sockets, off_loopback
 
 SCAN_TIMEOUT_S = 0.5
 PERIOD_S = RobotConfig().dt_s
@@ -64,8 +65,8 @@ def probe_record(procs: Processes, out: Path, timeout_s: float) -> dict[str, Any
 
 
 def check_drive_watchdog_sigterm(procs: Processes, generation: str) -> None:
-    """Drives; a zero within two periods of the scans going stale, zeros until they resume; drives again;
-    SIGTERM: exit 0 and a last zero."""
+    """Drives; every socket of the node and the probe is on loopback; a zero within two periods of the scans
+    going stale, zeros until they resume; drives again; SIGTERM: exit 0 and a last zero."""
     node = procs.start("node", [*RISKNAV, generation, *NODE_ARGS])
     marker = procs.tmp / "moving-again"
     out = start_probe(procs, generation, "drive", "--marker", str(marker), "--stale-s", "2")
@@ -74,6 +75,9 @@ def check_drive_watchdog_sigterm(procs: Processes, generation: str) -> None:
         assert procs.procs["probe"].poll() is None, (procs.log("probe"), procs.log("node"))
         assert time.monotonic() < deadline, "the robot never drove again"
         time.sleep(0.1)
+    for name in ("node", "probe"):  # both are talking through the middleware now
+        sockets = inet_sockets(procs.procs[name].pid)
+        assert sockets and not off_loopback(sockets), (name, sockets)
     assert stop_process(node, grace_s=30) == 0, procs.log("node")  # exiting takes seconds when loaded
     rec = probe_record(procs, out, 60)
     commands = [tuple(c) for c in rec["commands"]]
@@ -87,6 +91,25 @@ def check_drive_watchdog_sigterm(procs: Processes, generation: str) -> None:
     assert commands[-1][1:] == (0.0, 0.0), commands[-5:]
     assert any(v > 0 for t, v, _ in commands if t > rec["scans_resumed_s"])
     assert "scan stale" in procs.log("node")
+
+
+def check_launched_node_drives(procs: Processes, generation: str, launcher: list[str]) -> None:
+    """The node started by a launch tool: it drives the probe robot, and stops it when the launcher is
+    stopped (SIGTERM to the launcher, which passes it on)."""
+    launched = procs.start("node", launcher)
+    marker = procs.tmp / "moving-again"
+    out = start_probe(procs, generation, "drive", "--marker", str(marker), "--stale-s", "2")
+    deadline = time.monotonic() + 150
+    while not marker.exists():
+        assert launched.poll() is None, procs.log("node")
+        assert procs.procs["probe"].poll() is None, (procs.log("probe"), procs.log("node"))
+        assert time.monotonic() < deadline, ("the robot never drove again", procs.log("node"))
+        time.sleep(0.1)
+    stop_process(launched, grace_s=30)
+    rec = probe_record(procs, out, 60)
+    commands = [tuple(c) for c in rec["commands"]]
+    assert any(v > 0 for t, v, _ in commands if t > rec["scans_resumed_s"]), procs.log("node")
+    assert commands[-1][1:] == (0.0, 0.0), (commands[-5:], procs.log("node"))
 
 
 def check_malformed(procs: Processes, generation: str) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 
 import numpy as np
 import pytest
@@ -235,3 +237,93 @@ def test_latency_summary() -> None:
     assert (s["median_ms"], s["p95_ms"], s["max_ms"], s["n"]) == pytest.approx((50.0, 95.0, 100.0, 100))
     with pytest.raises(ValueError):
         latency_summary([])
+
+
+def test_inet_sockets_reads_what_a_process_bound() -> None:
+    import os
+    import socket
+
+    from risknav.ros.network import inet_sockets, off_loopback
+
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as lo,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as anywhere,
+        socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as lo6,
+    ):
+        lo.bind(("127.0.0.1", 0))
+        anywhere.bind(("0.0.0.0", 0))
+        lo6.bind(("::1", 0))
+        lo6.listen()
+        mine = inet_sockets(os.getpid())
+        assert ("udp", "127.0.0.1", lo.getsockname()[1]) in mine
+        assert ("tcp6", "::1", lo6.getsockname()[1]) in mine
+        assert off_loopback(mine) == [("udp", "0.0.0.0", anywhere.getsockname()[1])]
+
+
+def test_ros_arguments_are_left_to_the_middleware() -> None:
+    from risknav.cli import strip_ros_arguments
+
+    ros2 = ["ros2", "node", "--policy", "p", "--ros-args", "-r", "__node:=x", "-p", "a:=1", "--"]
+    ros2 += ["--seed", "3"]
+    assert strip_ros_arguments(ros2, "ros2") == ["ros2", "node", "--policy", "p", "--seed", "3"]
+    ros1 = ["ros1", "node", "__name:=risknav_node", "__log:=/tmp/l.log", "/scan:=/base_scan", "--x", "a:=b"]
+    assert strip_ros_arguments(ros1, "ros1") == ["ros1", "node", "--x"]
+    assert strip_ros_arguments(["evaluate", "a:=b"], "evaluate") == ["evaluate", "a:=b"]
+
+
+class _Recorded:
+    """Stands in for a ``launch`` class: keeps what the launch file passed it."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+def test_ros2_launch_file_builds_a_command_the_cli_accepts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No wheel of ROS 2's ``launch`` exists, so the file runs against recording stand-ins: its command,
+    with each launch argument at its default, must be the node command and parse."""
+    import runpy
+    import types
+
+    from risknav.cli import build_parser
+    from risknav.ros.launch import LAUNCH_ARGUMENTS, ROS2_LAUNCH_FILE, node_command
+
+    for name, attrs in {
+        "launch": ["LaunchDescription"],
+        "launch.actions": ["DeclareLaunchArgument", "ExecuteProcess"],
+        "launch.substitutions": ["LaunchConfiguration"],
+    }.items():
+        module = types.ModuleType(name)
+        for attr in attrs:
+            setattr(module, attr, type(attr, (_Recorded,), {}))
+        monkeypatch.setitem(sys.modules, name, module)
+    description = runpy.run_path(str(ROS2_LAUNCH_FILE))["generate_launch_description"]()
+    *declared, process = description.args[0]
+    defaults = {d.args[0]: d.kwargs["default_value"] for d in declared}
+    assert defaults == {k: v for k, (v, _) in LAUNCH_ARGUMENTS.items()}
+    cmd = [defaults[c.args[0]] if isinstance(c, _Recorded) else c for c in process.kwargs["cmd"]]
+    assert cmd == node_command("ros2", {})
+    args = build_parser("ros2").parse_args(cmd[1:])
+    got = (args.ros, args.policy, args.scan_period_s, args.cmd_vel_topic)
+    assert got == ("node", "pretrained:k1", 0.2, "/cmd_vel")
+
+
+def test_ros1_launch_file_declares_the_same_arguments_and_real_parameters() -> None:
+    import xml.etree.ElementTree as ET
+    from dataclasses import fields
+
+    from risknav.ros.core import NodeSettings
+    from risknav.ros.launch import LAUNCH_ARGUMENTS, ROS1_LAUNCH_FILE, ROS1_PACKAGE_PATH
+
+    root = ET.parse(ROS1_LAUNCH_FILE).getroot()
+    assert {a.get("name"): a.get("default") for a in root.iter("arg")} == {
+        k: v for k, (v, _) in LAUNCH_ARGUMENTS.items()
+    }
+    node = root.find("node")
+    assert node is not None and node.get("pkg") == "risknav"
+    script = ROS1_PACKAGE_PATH / "risknav" / "scripts" / str(node.get("type"))
+    assert script.is_file() and os.access(script, os.X_OK)
+    settings = {f.name for f in fields(NodeSettings)}
+    params = {p.get("name") for p in node.iter("param")}
+    remapped = {r.get("from") for r in node.iter("remap")}
+    assert params <= settings and remapped == {"/scan", "/odom", "/goal_pose", "/cmd_vel"}
+    assert params | {n for n in LAUNCH_ARGUMENTS if n.endswith("_topic")} == set(LAUNCH_ARGUMENTS)

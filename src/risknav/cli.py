@@ -562,6 +562,24 @@ def _command(argv: Sequence[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
+def strip_ros_arguments(argv: Sequence[str], command: str | None) -> list[str]:
+    """The arguments for our own parser: launch tools append the middleware's own (ROS 2: ``--ros-args
+    ... [--]``; ROS 1: remappings such as ``__name:=risknav`` or ``scan:=/base_scan``), which rclpy and
+    rospy read from ``sys.argv`` themselves."""
+    if command not in ("ros1", "ros2"):
+        return list(argv)
+    kept: list[str] = []
+    inside = False
+    for a in argv:
+        if inside:
+            inside = a != "--"
+        elif command == "ros2" and a == "--ros-args":
+            inside = True
+        elif not (command == "ros1" and ":=" in a and not a.startswith("-")):
+            kept.append(a)
+    return kept
+
+
 def _fail(message: object) -> int:
     text = " ".join(str(message).split()) or "unknown error"
     print(f"risknav: error: {text}", file=sys.stderr)
@@ -574,7 +592,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from risknav.config import ConfigError
 
     try:
-        args = build_parser(command).parse_args(args_list)
+        args = build_parser(command).parse_args(strip_ros_arguments(args_list, command))
         _check_extras(command)
         return int(args.func(args))
     except SystemExit as exc:  # --help and --version
