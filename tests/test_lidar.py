@@ -200,3 +200,51 @@ def test_world_scan_noise_follows_episode_seed() -> None:
     for x in a:
         assert x.shape == (360,)
         assert np.all(x[np.isfinite(x)] <= 0.6) and not np.any(np.isnan(x))
+
+
+def _every_beam(x, y, theta, angles, segments, circles, range_max):  # type: ignore[no-untyped-def]
+    """Reference: every beam against every disc and segment, no culling (numpy, slow and plain)."""
+    out = np.full(angles.shape[0], np.inf)
+    for i, a in enumerate(angles):
+        dx, dy = math.cos(theta + a), math.sin(theta + a)
+        best = range_max
+        hit = False
+        for cx, cy, r in circles:
+            ox, oy = cx - x, cy - y
+            b, c = ox * dx + oy * dy, ox * ox + oy * oy - r * r
+            if c <= 0.0:
+                best, hit = 0.0, True
+            elif b > 0.0 and b * b - c >= 0.0 and b - math.sqrt(b * b - c) < best:
+                best, hit = b - math.sqrt(b * b - c), True
+        for x0, y0, x1, y1 in segments:
+            ax, ay, ex, ey = x0 - x, y0 - y, x1 - x0, y1 - y0
+            den = dx * ey - dy * ex
+            if abs(den) < 1e-12:
+                continue
+            t, s = (ax * ey - ay * ex) / den, (ax * dy - ay * dx) / den
+            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
+                best, hit = t, True
+        if hit:
+            out[i] = best
+    return out
+
+
+@pytest.mark.parametrize("n_beams, range_max", [(360, 0.6), (90, 0.6), (720, 3.5)])
+def test_skipping_beams_that_see_nothing_changes_no_range(n_beams: int, range_max: float) -> None:
+    """The angular windows only skip beams that cannot hit: every range equals the every-beam reference
+    to the bit, also with the sensor inside a disc or on a wall's line."""
+    rng = np.random.default_rng(n_beams)
+    angles = beam_angles(n_beams)
+    for trial in range(300):
+        x, y, theta = *rng.uniform(-1.5, 1.5, 2), rng.uniform(-7.0, 7.0)
+        nc = int(rng.integers(0, 20))
+        circles = np.c_[rng.uniform(-2, 2, (nc, 2)), rng.uniform(0.02, 0.3, nc)]
+        ns = int(rng.integers(0, 6))
+        segments = rng.uniform(-2, 2, (ns, 4))
+        if nc and trial % 5 == 0:
+            circles[0, :2] = (x + 0.01, y)  # the sensor inside a disc
+        if ns and trial % 7 == 0:
+            segments[0] = (x - 1.0, y, x + 1.0, y)  # the sensor on a wall's line
+        got = cast_rays(x, y, theta, angles, segments, circles, range_max)
+        want = _every_beam(x, y, theta, angles, segments, circles, range_max)
+        assert np.array_equal(got, want), trial

@@ -36,6 +36,7 @@ from risknav.sim.world import World
 
 BASE_SCENARIO = "crossing-20"
 CROWD_SPEED_MPS = 0.04
+REPEATS = 5  # identical seeded runs per timing; the fastest counts (time_env_steps)
 
 
 def crowd_scenario(n_obstacles: int, base: str = BASE_SCENARIO) -> Scenario:
@@ -70,22 +71,29 @@ def _go_to_goal(obs: NDArray[np.float32], n_scan: int) -> NDArray[np.float32]:
     return np.array([2.0 * v_frac - 1.0, max(-1.0, min(1.0, 1.25 * bearing))], dtype=np.float32)
 
 
-def time_env_steps(env: CrowdNavEnv, steps: int, warmup: int = 50, seed: int = 0) -> float:
-    """Env steps per second over ``steps`` timed ``step()`` calls (after ``warmup`` untimed ones)."""
-    episode = seed
-    obs, _ = env.reset(seed=episode)
-    n_scan = env.builder.n_scan
-    elapsed = 0.0
-    for i in range(warmup + steps):
-        action = _go_to_goal(obs, n_scan)
-        t0 = time.perf_counter()
-        obs, _, terminated, truncated, _ = env.step(action)
-        if i >= warmup:
-            elapsed += time.perf_counter() - t0
-        if terminated or truncated:
-            episode += 1
-            obs, _ = env.reset(seed=episode)
-    return steps / elapsed if elapsed > 0 else math.inf
+def time_env_steps(env: CrowdNavEnv, steps: int, warmup: int = 50, seed: int = 0, repeats: int = 1) -> float:
+    """Env steps per second over ``steps`` timed ``step()`` calls (after ``warmup`` untimed ones).
+
+    With ``repeats > 1`` the same seeded sequence (the same episodes, steps and actions) runs that many
+    times and the fastest run counts: the work is identical, so the spread between runs is the host's
+    (other tenants, frequency), and the fastest run is the nearest to what the code costs."""
+    best = math.inf
+    for _ in range(max(1, repeats)):
+        episode = seed
+        obs, _ = env.reset(seed=episode)
+        n_scan = env.builder.n_scan
+        elapsed = 0.0
+        for i in range(warmup + steps):
+            action = _go_to_goal(obs, n_scan)
+            t0 = time.perf_counter()
+            obs, _, terminated, truncated, _ = env.step(action)
+            if i >= warmup:
+                elapsed += time.perf_counter() - t0
+            if terminated or truncated:
+                episode += 1
+                obs, _ = env.reset(seed=episode)
+        best = min(best, elapsed)
+    return steps / best if best > 0 else math.inf
 
 
 def time_raycast(scenario: Scenario, n_beams: int, steps: int, seed: int = 0) -> float:
@@ -214,18 +222,22 @@ def _machine() -> dict[str, Any]:
     }
 
 
-def bench_scenario(scenario: str | Scenario, steps: int = 2000, perception: str = "lidar") -> dict[str, Any]:
-    """The full env step (360 beams, default perception) on any scenario; ``steps_per_second`` at top."""
+def bench_scenario(
+    scenario: str | Scenario, steps: int = 2000, perception: str = "lidar", repeats: int = REPEATS
+) -> dict[str, Any]:
+    """The full env step (360 beams, default perception) on any scenario; ``steps_per_second`` at top (the
+    fastest of ``repeats`` identical seeded runs, see :func:`time_env_steps`)."""
     s = get_scenario(scenario)
     with one_core() as cpu:
         env = CrowdNavEnv(scenario=s, perception=perception)
-        rate = time_env_steps(env, steps)
+        rate = time_env_steps(env, steps, repeats=repeats)
     return {
         "benchmark": "sim-scenario",
         "scenario": s.name,
         "perception": perception,
         "obstacles": int(env.world.obstacle_positions.shape[0]),
         "timed_steps": steps,
+        "repeats": repeats,
         "steps_per_second": rate,
         "us_per_step": 1e6 / rate,
         "pinned_cpu": cpu,
@@ -252,17 +264,21 @@ def bench_crowd_scaling(
     counts: Sequence[int] = CROWD_COUNTS,
     steps: int = 1000,
     perception: str = "lidar",
+    repeats: int = REPEATS,
 ) -> dict[str, Any]:
-    """How a crowd model's cost grows with its pedestrians: the model's update alone and the full step."""
+    """How a crowd model's cost grows with its pedestrians: the model's update alone and the full step
+    (the fastest of ``repeats`` identical runs, as the reference's)."""
     rows = []
     with one_core() as cpu:
         # the paper's crossing-20 (20 scripted discs) in the same run: figures as ratios to it
-        reference = time_env_steps(CrowdNavEnv(scenario=BASE_SCENARIO, perception=perception), steps)
+        reference = time_env_steps(
+            CrowdNavEnv(scenario=BASE_SCENARIO, perception=perception), steps, repeats=repeats
+        )
         for motion in models:
             for n in counts:
                 s = model_crowd_scenario(motion, n)
                 update_us = time_crowd_updates(s, steps)
-                rate = time_env_steps(CrowdNavEnv(scenario=s, perception=perception), steps)
+                rate = time_env_steps(CrowdNavEnv(scenario=s, perception=perception), steps, repeats=repeats)
                 rows.append(
                     {
                         "model": motion,
@@ -279,6 +295,7 @@ def bench_crowd_scaling(
         "reference_steps_per_second": reference,
         "perception": perception,
         "timed_steps": steps,
+        "repeats": repeats,
         "pinned_cpu": cpu,
         "machine": _machine(),
         "rows": rows,

@@ -1,7 +1,8 @@
 """360-degree 2-D laser: ray casting against wall segments and obstacle discs (the simulator's hot loop).
 
 Compiled with numba. Obstacles and walls farther than the maximum range are culled before the beam loop,
-so the cost grows with what the robot can see rather than with the crowd size.
+so the cost grows with what the robot can see rather than with the crowd size; beams that point away from
+everything left are skipped (an angular window per object).
 """
 
 from __future__ import annotations
@@ -12,6 +13,14 @@ import numba
 import numpy as np
 
 from risknav.types import FloatArray
+
+_WINDOW_MARGIN = 1e-6  # rad: far more than the rounding of the window angles
+
+
+@numba.njit(cache=True)
+def _wrap(a: float) -> float:
+    """``a`` wrapped into [-pi, pi)."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
 @numba.njit(cache=True)
@@ -57,8 +66,49 @@ def cast_rays(
             ks += 1
     if kc == 0 and ks == 0:
         return out
+    # the directions each kept object can be hit from: a window (centre, half-width) in world angles,
+    # widened by a margin, or every direction. Beams outside every window skip the trigonometry and the
+    # tests below, which could not hit anything there; the beams inside run the very same arithmetic, so
+    # the ranges are bit for bit what testing every beam gives.
+    nw = kc + ks
+    win_c = np.empty(nw)
+    win_h = np.empty(nw)
+    every = False
+    for jj in range(kc):
+        j = keep_c[jj]
+        ox = circles[j, 0] - x
+        oy = circles[j, 1] - y
+        r = circles[j, 2]
+        d2 = ox * ox + oy * oy
+        if d2 <= r * r * (1.0 + 1e-9) + 1e-18:
+            every = True
+            break
+        win_c[jj] = math.atan2(oy, ox)
+        win_h[jj] = math.asin(min(1.0, r / math.sqrt(d2))) + _WINDOW_MARGIN
+    for jj in range(ks):
+        if every:
+            break
+        j = keep_s[jj]
+        ax, ay = segments[j, 0] - x, segments[j, 1] - y
+        bx, by = segments[j, 2] - x, segments[j, 3] - y
+        na, nb = math.hypot(ax, ay), math.hypot(bx, by)
+        if abs(ax * by - ay * bx) <= 1e-9 * (na * nb + 1e-12):  # on the segment's line: every direction
+            every = True
+            break
+        a0 = math.atan2(ay, ax)
+        half = 0.5 * _wrap(math.atan2(by, bx) - a0)  # the smaller arc: a segment off the line spans < pi
+        win_c[kc + jj] = a0 + half
+        win_h[kc + jj] = abs(half) + _WINDOW_MARGIN
     for i in range(n):
         a = theta + beam_angles[i]
+        if not every:
+            seen = False
+            for w in range(nw):
+                if abs(_wrap(a - win_c[w])) <= win_h[w]:
+                    seen = True
+                    break
+            if not seen:
+                continue
         dx = math.cos(a)
         dy = math.sin(a)
         best = range_max
