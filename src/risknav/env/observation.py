@@ -145,6 +145,11 @@ class ObservationBuilder:
         self.low, self.high = self._bounds()
         self._cp = np.zeros(32)  # CP of every track and the slots' track indices, grown on demand
         self._idx = np.zeros(32, np.int64)
+        self._buf = np.zeros(self.size)  # the float64 observation, refilled by every build
+        # the scales of the goal distance and of the velocity, as the kernel reads them
+        self._scales = np.array(
+            [self.cfg.goal_distance_scale_m, self.robot.max_v_mps, self.robot.max_w_radps], dtype=np.float64
+        )
 
     def _bounds(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         lo = np.empty(self.size, np.float32)
@@ -192,17 +197,8 @@ class ObservationBuilder:
     def build(
         self, scan: Scan, ego: EgoState, goal_world: FloatArray, tracks: TrackSet
     ) -> tuple[NDArray[np.float32], TopK]:
-        buf = np.zeros(self.size)
         s = self.n_scan
         p = ego.pose
-        dx, dy = goal_world[0] - p.x, goal_world[1] - p.y
-        c, sn = math.cos(p.theta), math.sin(p.theta)
-        bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
-        buf[s] = min(1.0, math.hypot(dx, dy) / self.cfg.goal_distance_scale_m)
-        buf[s + 1] = math.sin(bearing)
-        buf[s + 2] = math.cos(bearing)
-        buf[s + 3] = min(1.0, max(0.0, ego.v_mps / self.robot.max_v_mps))
-        buf[s + 4] = min(1.0, max(-1.0, ego.w_radps / self.robot.max_w_radps))
         lc = self.lidar
         n = len(tracks)
         if n > self._cp.shape[0]:
@@ -213,7 +209,7 @@ class ObservationBuilder:
         # call into numba costs about a microsecond of argument checks and each array it returns another
         # two, more than the work itself at a few tracks (measured: benchmarks/bench_sim.py)
         m = _features_kernel(
-            buf,
+            self._buf,
             out,
             self._idx,
             self._cp,
@@ -224,8 +220,11 @@ class ObservationBuilder:
             p.x,
             p.y,
             p.theta,
-            ego.v_mps * math.cos(p.theta),
-            ego.v_mps * math.sin(p.theta),
+            float(ego.v_mps),
+            float(ego.w_radps),
+            float(goal_world[0]),
+            float(goal_world[1]),
+            self._scales,
             tracks.positions_world,
             tracks.velocities_world,
             tracks.radii_m,
@@ -254,8 +253,11 @@ def _features_kernel(
     x: float,
     y: float,
     theta: float,
-    vx: float,
-    vy: float,
+    v: float,
+    w: float,
+    goal_x: float,
+    goal_y: float,
+    scales: FloatArray,
     positions: FloatArray,
     velocities: FloatArray,
     radii: FloatArray,
@@ -266,10 +268,24 @@ def _features_kernel(
     cp_none: bool,
     vel_scale: float,
 ) -> int:
-    """``o_l`` and ``o_co`` into ``buf`` (goal and velocity parts already written), then all of ``buf``
-    as float32 into ``out``; every track's CP (zeros with ``cp_none``) into ``cp_out`` and the slots'
-    track indices into ``idx_out``. Returns the number of filled slots."""
+    """The whole observation into ``buf`` (zeroed first), then as float32 into ``out``: ``o_l``, the goal
+    (distance over ``scales[0]``, bearing as sin and cos), the velocity (over ``scales[1:3]``, the
+    robot's limits) and ``o_co``; every track's CP (zeros with ``cp_none``) into ``cp_out`` and the
+    slots' track indices into ``idx_out``. Returns the number of filled slots."""
+    buf[:] = 0.0
     _scan_into(buf, ranges, l_min, l_max, sectors)
+    dx = goal_x - x
+    dy = goal_y - y
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
+    buf[sectors] = min(1.0, math.hypot(dx, dy) / scales[0])
+    buf[sectors + 1] = math.sin(bearing)
+    buf[sectors + 2] = math.cos(bearing)
+    buf[sectors + 3] = min(1.0, max(0.0, v / scales[1]))
+    buf[sectors + 4] = min(1.0, max(-1.0, w / scales[2]))
+    vx = v * math.cos(theta)
+    vy = v * math.sin(theta)
     n = positions.shape[0]
     robot_pos = np.empty(2)
     robot_pos[0] = x
