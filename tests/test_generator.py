@@ -138,3 +138,21 @@ def test_bad_params_are_one_line_errors() -> None:
     crowded = GeneratorParams(arena_m=(3.0, 3.0), count=(40, 40), radius_m=(0.25, 0.25))
     with pytest.raises(ConfigError, match="no room fits"):
         generate_scenario(np.random.default_rng(0), crowded)
+
+
+def test_unaware_probability_blinds_that_share_of_reactive_pedestrians() -> None:
+    reactive = preset_params("generated-reactive")
+    from dataclasses import replace
+
+    def awareness(p: GeneratorParams) -> list[float]:
+        rooms = [generate_scenario(np.random.default_rng(s), p, name="x") for s in range(40)]
+        return [o.robot_awareness for r in rooms for o in r.obstacles if o.motion in REACTIVE_MOTIONS]
+
+    base = awareness(reactive)
+    assert awareness(replace(reactive, unaware_probability=0.0)) == base  # no extra draw at 0
+    assert set(awareness(replace(reactive, unaware_probability=1.0))) == {0.0}
+    half = awareness(replace(reactive, unaware_probability=0.5))
+    blind = sum(a == 0.0 for a in half) / len(half)
+    assert len(half) > 200 and 0.4 < blind < 0.6, (len(half), blind)
+    with pytest.raises(ConfigError, match="unaware_probability"):
+        GeneratorParams(unaware_probability=1.5)

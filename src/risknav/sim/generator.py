@@ -76,6 +76,10 @@ class GeneratorParams:
     speed_mps: tuple[float, float] = (0.0, 0.3)
     awareness: tuple[float, float] = (0.0, 1.0)
     """``robot_awareness`` of reactive members."""
+    unaware_probability: float = 0.0
+    """Probability that a reactive member ignores the robot (awareness 0) instead of drawing from
+    ``awareness``: a point mass at the paper's non-cooperative crowd. At 0 no number is drawn for it, so
+    rooms are exactly those of a generator without the option."""
     motion_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     """Relative weights of ``constant``, ``random``, ``static``, ``random-walk``, ``social-force``,
     ``orca`` members."""
@@ -113,6 +117,7 @@ class GeneratorParams:
         _check_weights("motion_weights", self.motion_weights, len(GENERATOR_MOTIONS))
         for name, lo, hi in (
             ("square_probability", 0.0, 1.0),
+            ("unaware_probability", 0.0, 1.0),
             ("replay_probability", 0.0, 1.0),
             ("time_limit_s", 1.0, 3600.0),
             ("min_start_goal_m", 0.0, 10.0),
@@ -452,6 +457,7 @@ def _member(
     else:
         return None
     arrival = ("loop", "loop", "respawn", "stop")[int(rng.integers(0, 4))]
+    blind = p.unaware_probability > 0.0 and rng.uniform() < p.unaware_probability
     return ObstacleSpec(
         q,
         radius,
@@ -459,7 +465,7 @@ def _member(
         speed_mps=speed,
         waypoints=(g,),
         on_arrival=arrival,
-        robot_awareness=_r(rng.uniform(*p.awareness), 2),
+        robot_awareness=0.0 if blind else _r(rng.uniform(*p.awareness), 2),
     )
 
 
