@@ -327,3 +327,28 @@ def test_ros1_launch_file_declares_the_same_arguments_and_real_parameters() -> N
     remapped = {r.get("from") for r in node.iter("remap")}
     assert params <= settings and remapped == {"/scan", "/odom", "/goal_pose", "/cmd_vel"}
     assert params | {n for n in LAUNCH_ARGUMENTS if n.endswith("_topic")} == set(LAUNCH_ARGUMENTS)
+
+
+def test_the_node_logic_runs_without_torch() -> None:
+    """What a robot runs (``risknav ros1|ros2 node`` minus the middleware) imports no torch: a subprocess
+    where importing torch fails loads the shipped policy and answers a scan with a command."""
+    import subprocess
+
+    code = """
+import math, sys
+for name in ("torch", "stable_baselines3", "tensorboard"):
+    sys.modules[name] = None  # importing any of them now raises ImportError
+import numpy as np
+from risknav.ros.core import NavigationCore, NodeSettings
+from risknav.ros.core import ScanInput
+core = NavigationCore(NodeSettings(policy="pretrained:crowd", min_valid_returns=0))
+core.set_goal(1.0, 0.0, "odom")
+inc = 2 * math.pi / 360
+core.on_scan(ScanInput(np.full(360, np.inf), 0.0, 359 * inc, inc, 0.12, 3.5, stamp_ns=1), 0.0)
+core.on_odometry(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+cmd = core.command(0.0, check_watchdog=False)
+assert cmd.v_mps > 0.0, cmd
+print("torch-free", cmd.v_mps, cmd.w_radps)
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "torch-free" in r.stdout, r.stderr
