@@ -112,6 +112,21 @@ def check_launched_node_drives(procs: Processes, generation: str, launcher: list
     assert commands[-1][1:] == (0.0, 0.0), (commands[-5:], procs.log("node"))
 
 
+def check_realtime_bridge(procs: Processes, generation: str) -> None:
+    """The bridge in real time (a step every dt with the latest command, no lock-step) and the node in
+    rate mode, as on a robot: the episode runs through the middleware, the robot follows the node's
+    commands (it moves toward the goal) and the bridge writes the evaluate JSON."""
+    node = procs.start("node", [*RISKNAV, generation, *NODE_ARGS, "--min-valid-returns", "0"])
+    out = procs.tmp / "realtime.json"
+    sim = [*RISKNAV, generation, "sim", "--scenario", "crossing-20", "--episodes", "1", "--max-steps", "60"]
+    procs.start("sim", [*sim, "--seed", str(EVALUATION_SEED), "--json", str(out)])
+    assert procs.wait("sim", 150) == 0, (procs.log("sim"), procs.log("node"))
+    assert node.poll() is None, procs.log("node")
+    result = json.loads(out.read_text(encoding="utf-8"))
+    (episode,) = result["per_episode"]
+    assert episode["steps"] >= 10 and result["path_length_m"] > 0.1, (episode, procs.log("node"))
+
+
 def check_malformed(procs: Processes, generation: str) -> None:
     """Each malformed kind: zero commands (after the first, which may answer the last good scan), a
     warning naming it, the node alive; good scans then drive it again."""

@@ -22,6 +22,7 @@ from ros_harness import (
     check_launched_node_drives,
     check_malformed,
     check_missing_middleware,
+    check_realtime_bridge,
 )
 
 if importlib.util.find_spec("rospy") is None or importlib.util.find_spec("rosmaster") is None:
@@ -57,6 +58,11 @@ def test_roslaunch_file_starts_a_node_that_drives(procs: Processes) -> None:
 @pytest.mark.timeout(180)
 def test_malformed_scans_give_zero_and_a_warning(procs: Processes) -> None:
     check_malformed(procs, "ros1")
+
+
+@pytest.mark.timeout(200)
+def test_realtime_bridge_and_rate_node(procs: Processes) -> None:
+    check_realtime_bridge(procs, "ros1")
 
 
 @pytest.mark.timeout(360)

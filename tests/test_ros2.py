@@ -20,6 +20,7 @@ from ros_harness import (
     check_drive_watchdog_sigterm,
     check_malformed,
     check_missing_middleware,
+    check_realtime_bridge,
 )
 
 if importlib.util.find_spec("rclpy") is None:
@@ -48,6 +49,11 @@ def test_node_drives_stops_on_stale_scans_and_on_sigterm(procs: Processes) -> No
 @pytest.mark.timeout(180)
 def test_malformed_scans_give_zero_and_a_warning(procs: Processes) -> None:
     check_malformed(procs, "ros2")
+
+
+@pytest.mark.timeout(200)
+def test_realtime_bridge_and_rate_node(procs: Processes) -> None:
+    check_realtime_bridge(procs, "ros2")
 
 
 @pytest.mark.timeout(360)

@@ -153,15 +153,16 @@ def run_sim(
         tcp_nodelay=True,
     )
     try:
-        if lockstep:
-            pubs = [scan_pub, odom_pub, goal_pub] + ([exact_pub] if exact_pub else [])
-            deadline = time.monotonic() + 60.0
-            while not (all(p.get_num_connections() > 0 for p in pubs) and cmd_sub.get_num_connections() > 0):
-                if stop.is_set():
-                    raise KeyboardInterrupt
-                if time.monotonic() > deadline:
-                    raise TimeoutError("the node did not connect within 60 s (is it running, same master?)")
-                time.sleep(0.05)
+        # both modes wait for the node: the goal goes out once per episode on a plain (unlatched) topic, as
+        # RViz's does, and one published before the node is connected would be lost
+        pubs = [scan_pub, odom_pub, goal_pub] + ([exact_pub] if exact_pub else [])
+        deadline = time.monotonic() + 60.0
+        while not (all(p.get_num_connections() > 0 for p in pubs) and cmd_sub.get_num_connections() > 0):
+            if stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                raise TimeoutError("the node did not connect within 60 s (is it running, same master?)")
+            time.sleep(0.05)
 
         def publish_goal(goal: GoalOut) -> None:
             goal_pub.publish(_set_stamp(m.fill_goal(PoseStamped(), goal, odom_frame), goal.stamp_ns))

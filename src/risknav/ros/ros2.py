@@ -131,15 +131,14 @@ def run_sim(
         cmd_sub = node.create_subscription(
             Twist, topics.cmd_vel, lambda t: commands.append((t.linear.x, t.angular.z)), LOCKSTEP_QOS
         )
-        if lockstep:
-            pubs = [scan_pub, odom_pub, goal_pub] + ([exact_pub] if exact_pub else [])
-            _wait_for(
-                node,
-                stop,
-                lambda: (
-                    all(p.get_subscription_count() > 0 for p in pubs) and cmd_sub.get_publisher_count() > 0
-                ),
-            )
+        # both modes wait for the node: the goal goes out once per episode, volatile (as RViz's, so that the
+        # node's subscription matches both), and one published before discovery matched it would be lost
+        pubs = [scan_pub, odom_pub, goal_pub] + ([exact_pub] if exact_pub else [])
+        _wait_for(
+            node,
+            stop,
+            lambda: all(p.get_subscription_count() > 0 for p in pubs) and cmd_sub.get_publisher_count() > 0,
+        )
 
         def publish_goal(goal: GoalOut) -> None:
             goal_pub.publish(_set_stamp(m.fill_goal(PoseStamped(), goal, odom_frame), goal.stamp_ns))
