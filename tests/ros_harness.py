@@ -64,17 +64,25 @@ def probe_record(procs: Processes, out: Path, timeout_s: float) -> dict[str, Any
     return record
 
 
-def check_drive_watchdog_sigterm(procs: Processes, generation: str) -> None:
-    """Drives; every socket of the node and the probe is on loopback; a zero within two periods of the scans
-    going stale, zeros until they resume; drives again; SIGTERM: exit 0 and a last zero."""
-    node = procs.start("node", [*RISKNAV, generation, *NODE_ARGS])
+def drive_until_moving_again(procs: Processes, generation: str) -> Path:
+    """Start the probe robot in ``drive`` mode against the running ``node`` (scans stop for 2 s midway)
+    and wait until it reports moving again after they resumed; returns the probe's record file."""
     marker = procs.tmp / "moving-again"
     out = start_probe(procs, generation, "drive", "--marker", str(marker), "--stale-s", "2")
     deadline = time.monotonic() + 150
     while not marker.exists():
+        assert procs.procs["node"].poll() is None, procs.log("node")
         assert procs.procs["probe"].poll() is None, (procs.log("probe"), procs.log("node"))
-        assert time.monotonic() < deadline, "the robot never drove again"
+        assert time.monotonic() < deadline, ("the robot never drove again", procs.log("node"))
         time.sleep(0.1)
+    return out
+
+
+def check_drive_watchdog_sigterm(procs: Processes, generation: str) -> None:
+    """Drives; every socket of the node and the probe is on loopback; a zero within two periods of the scans
+    going stale, zeros until they resume; drives again; SIGTERM: exit 0 and a last zero."""
+    node = procs.start("node", [*RISKNAV, generation, *NODE_ARGS])
+    out = drive_until_moving_again(procs, generation)
     for name in ("node", "probe"):  # both are talking through the middleware now
         sockets = inet_sockets(procs.procs[name].pid)
         assert sockets and not off_loopback(sockets), (name, sockets)
@@ -97,14 +105,7 @@ def check_launched_node_drives(procs: Processes, generation: str, launcher: list
     """The node started by a launch tool: it drives the probe robot, and stops it when the launcher is
     stopped (SIGTERM to the launcher, which passes it on)."""
     launched = procs.start("node", launcher)
-    marker = procs.tmp / "moving-again"
-    out = start_probe(procs, generation, "drive", "--marker", str(marker), "--stale-s", "2")
-    deadline = time.monotonic() + 150
-    while not marker.exists():
-        assert launched.poll() is None, procs.log("node")
-        assert procs.procs["probe"].poll() is None, (procs.log("probe"), procs.log("node"))
-        assert time.monotonic() < deadline, ("the robot never drove again", procs.log("node"))
-        time.sleep(0.1)
+    out = drive_until_moving_again(procs, generation)
     stop_process(launched, grace_s=30)
     rec = probe_record(procs, out, 60)
     commands = [tuple(c) for c in rec["commands"]]
