@@ -156,3 +156,61 @@ def test_unaware_probability_blinds_that_share_of_reactive_pedestrians() -> None
     assert len(half) > 200 and 0.4 < blind < 0.6, (len(half), blind)
     with pytest.raises(ConfigError, match="unaware_probability"):
         GeneratorParams(unaware_probability=1.5)
+
+
+def test_validation_rooms_stay_the_same() -> None:
+    """Checkpoint selection compares scores on the rooms of seeds 900000+: a change to the generator that
+    moves them (a new option drawing numbers at its default, say) would silently change every validation
+    set. The fingerprint of the first 16 rooms of the two presets that the shipped recipes validate on."""
+    import hashlib
+
+    from risknav.sim.generator import room_prefix
+    from risknav.sim.scenario import scenario_to_toml
+
+    h = hashlib.sha256()
+    for preset in ("generated", "generated-reactive"):
+        for seed in range(900000, 900016):
+            room = generated_scenario(seed, preset_params(preset), room_prefix(preset))
+            h.update(scenario_to_toml(room).encode())
+    assert h.hexdigest() == "69e2b60155ee251c1f6d51b90a985c384c5273eac8ee88b8c45134bbadb70a11"
+
+
+def _covered_by_arcs(angles: list[float], arcs: int, width: float) -> bool:
+    """Whether ``arcs`` arcs of ``width`` rad cover every angle (each arc starting at one of them)."""
+    from itertools import combinations_with_replacement
+
+    def inside(a: float, start: float) -> bool:
+        return (a - start) % (2 * math.pi) <= width + 1e-9
+
+    return any(
+        all(any(inside(a, s) for s in starts) for a in angles)
+        for starts in combinations_with_replacement(angles, arcs)
+    )
+
+
+def test_stream_rooms_flow_in_one_or_two_directions() -> None:
+    p = preset_params("generated-stream")
+    faster = total = 0
+    for seed in range(30):
+        room = generated_scenario(seed, p, "gen-stream")
+        assert room.obstacles and all(o.motion == "constant" for o in room.obstacles)
+        angles = [math.atan2(o.velocity[1], o.velocity[0]) for o in room.obstacles]
+        speeds = [math.hypot(*o.velocity) for o in room.obstacles]
+        assert all(0.12 - 1e-3 <= v <= 0.3 + 1e-3 for v in speeds)
+        # every member within flow_spread_rad of one of at most two flow directions
+        assert _covered_by_arcs(angles, 2, 2 * p.flow_spread_rad + 2e-3), (seed, angles)
+        faster += sum(v > 0.22 for v in speeds)  # faster than a TurtleBot3
+        total += len(speeds)
+    assert faster / total > 0.3
+    # without flows the same generator's directions spread over the circle
+    from dataclasses import replace
+
+    spread = [
+        generate_scenario(np.random.default_rng(s), replace(p, flows=(0, 0)), name="x") for s in range(30)
+    ]
+    assert not all(
+        _covered_by_arcs([math.atan2(o.velocity[1], o.velocity[0]) for o in r.obstacles], 2, 0.6)
+        for r in spread
+    )
+    with pytest.raises(ConfigError, match="flows"):
+        GeneratorParams(flows=(2, 1))

@@ -44,6 +44,15 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
     "generated-replay": {"replay_probability": 1.0},
     # the paper's kind of crowd in generated rooms: scripted and static discs only
     "generated-scripted": {"motion_weights": (1.0, 1.0, 1.0, 0.0, 0.0, 0.0), "replay_probability": 0.0},
+    # streams: constant-velocity discs that never yield, in one or two flows, up to faster than the robot
+    # (0.22 m/s), so that some close in on it from behind or the side (docs/design.md)
+    "generated-stream": {
+        "motion_weights": (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        "speed_mps": (0.12, 0.3),
+        "count": (4, 14),
+        "flows": (1, 2),
+        "replay_probability": 0.0,
+    },
 }
 """Named generator settings, each a set of overrides of the base :class:`GeneratorParams`; the rooms of
 preset ``generated-X`` are named ``gen-X-<seed>``."""
@@ -83,6 +92,12 @@ class GeneratorParams:
     motion_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     """Relative weights of ``constant``, ``random``, ``static``, ``random-walk``, ``social-force``,
     ``orca`` members."""
+    flows: tuple[int, int] = (0, 0)
+    """Number of flow directions of a room (drawn uniformly): above 0, every ``constant`` member moves in
+    one of the room's flows (a direction ``U(-pi, pi)`` per flow, each member's within
+    ``flow_spread_rad`` of it) instead of its own direction. At ``(0, 0)`` nothing is drawn for it, so
+    rooms are exactly those of a generator without the option."""
+    flow_spread_rad: float = 0.3
     replay_probability: float = 0.15
     """Probability that the room also replays a recorded crowd."""
     replay_files: tuple[str, ...] = TRAINING_REPLAYS
@@ -113,6 +128,12 @@ class GeneratorParams:
         ):
             _check_range(name, getattr(self, name), lo, hi)
         check(all(isinstance(c, int) for c in self.count), f"count must be two integers, got {self.count}")
+        check(
+            len(self.flows) == 2
+            and all(isinstance(f, int) for f in self.flows)
+            and 0 <= self.flows[0] <= self.flows[1] <= 8,
+            f"flows must be two integers [a, b] with 0 <= a <= b <= 8, got {list(self.flows)}",
+        )
         _check_weights("layout_weights", self.layout_weights, len(LAYOUTS))
         _check_weights("motion_weights", self.motion_weights, len(GENERATOR_MOTIONS))
         for name, lo, hi in (
@@ -125,6 +146,7 @@ class GeneratorParams:
             ("crowd_clearance_m", 0.0, 2.0),
             ("jitter_position_m", 0.0, 0.2),
             ("jitter_heading_rad", 0.0, math.pi),
+            ("flow_spread_rad", 0.0, math.pi),
         ):
             value = getattr(self, name)
             check(lo <= value <= hi, f"{name} must lie in [{lo}, {hi}], got {value}")
@@ -214,7 +236,11 @@ def _attempt(rng: np.random.Generator, p: GeneratorParams, name: str) -> Scenari
     count = int(rng.integers(lo, hi + 1))
     if replay is not None:
         count //= 2
-    obstacles = _crowd(rng, p, grid, count, start, goal)
+    flows: tuple[float, ...] = ()
+    if p.flows[1] > 0:
+        n_flows = int(rng.integers(p.flows[0], p.flows[1] + 1))
+        flows = tuple(float(a) for a in rng.uniform(-math.pi, math.pi, n_flows))
+    obstacles = _crowd(rng, p, grid, count, start, goal, flows)
     if obstacles is None:
         return None
     kinds = sorted({o.motion for o in obstacles})
@@ -388,9 +414,11 @@ def _crowd(
     count: int,
     start: tuple[float, float],
     goal: tuple[float, float],
+    flows: tuple[float, ...] = (),
 ) -> list[ObstacleSpec] | None:
     """``count`` members clear of the start, the goal, the walls and each other (jitter included); a
-    standing member never cuts the start off from the goal."""
+    standing member never cuts the start off from the goal; ``constant`` members move along one of the
+    ``flows`` (directions) when there are any."""
     hw, hh = grid.xs[-1] + GRID_M / 2, grid.ys[-1] + GRID_M / 2
     jit = p.jitter_position_m
     placed: list[tuple[tuple[float, float], float]] = []
@@ -413,7 +441,7 @@ def _crowd(
         else:
             return None
         placed.append((q, radius))
-        member = _member(rng, p, grid, motion, q, radius, speed)
+        member = _member(rng, p, grid, motion, q, radius, speed, flows)
         if member is None:
             return None
         out.append(member)
@@ -428,9 +456,14 @@ def _member(
     q: tuple[float, float],
     radius: float,
     speed: float,
+    flows: tuple[float, ...] = (),
 ) -> ObstacleSpec | None:
     if motion == "constant":
-        a = rng.uniform(-math.pi, math.pi)
+        if flows:
+            flow = flows[int(rng.integers(0, len(flows)))]
+            a = flow + rng.uniform(-p.flow_spread_rad, p.flow_spread_rad)
+        else:
+            a = rng.uniform(-math.pi, math.pi)
         return ObstacleSpec(q, radius, motion, velocity=(_r(speed * math.cos(a)), _r(speed * math.sin(a))))
     if motion == "random":
         return ObstacleSpec(
