@@ -154,6 +154,70 @@ def test_resume_skips_finished_work(in_process: tuple[dict[str, Any], Layout], t
     assert _figures(summary) == _figures(in_process[0])  # same seed, same figures after the restart
 
 
+def test_a_killed_study_leaves_a_summary_of_what_it_finished(
+    in_process: tuple[dict[str, Any], Layout], tmp_path: Path
+) -> None:
+    """summary.json holds what finished when the driver is interrupted, so ``--report`` works on a study
+    stopped part-way, and is kept current while tasks finish."""
+    root = tmp_path / "killed"
+    root.mkdir()
+    (root / "tiny.toml").write_text(TINY)
+    study = load_study(root / "tiny.toml")
+    layout = Layout.of(study, root=root)
+    summaries: list[int] = []
+
+    def log(line: str) -> None:
+        path = layout.study_dir / "summary.json"
+        if path.is_file():  # rewritten after every task here (summary_every_s = 0)
+            summaries.append(len(json.loads(path.read_text())["runs"]))
+        if line.startswith("[5/"):  # interrupted as the first evaluation finishes (after 4 trainings)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study, layout, log=log, use_ray=False, summary_every_s=0.0)
+    assert summaries == [1, 2, 3, 4]  # read at tasks 2-5: written after each training
+    summary = json.loads((layout.study_dir / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert len(summary["runs"]) == len(study.runs)
+    assert sum(len(r["results"]) for r in summary["runs"]) == 1  # of 4 evaluations
+    assert _figures(summary)[0][:4] == _figures(in_process[0])[0][:4]
+    report = write_report(layout.study_dir / "summary.json", tmp_path / "studies.md", tmp_path / "img")
+    assert "not complete" in report.read_text()
+
+
+def test_sigterm_stops_the_study_command_with_a_summary(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "tiny.toml").write_text(TINY)
+    cmd = [sys.executable, "-c", "import sys; from risknav.cli import main; sys.exit(main())"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [*cmd, "study", "--config", "tiny.toml", "--workers", "1"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert proc.stdout is not None
+    lines = []
+    deadline = time.monotonic() + 300
+    for line in proc.stdout:  # wait for the first finished task, then stop the driver like `kill PID`
+        lines.append(line)
+        if line.startswith("[1/") or time.monotonic() > deadline:
+            break
+    proc.send_signal(signal.SIGTERM)
+    rest, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, "".join(lines) + rest
+    assert "interrupted" in rest and "Traceback" not in rest
+    summary = json.loads((tmp_path / "studies" / "tiny" / "summary.json").read_text())
+    assert summary["complete"] is False and len(summary["runs"]) >= 1
+
+
 def test_a_failed_ray_task_is_named_and_the_others_finish(
     in_process: tuple[dict[str, Any], Layout], ray_session: Any, tmp_path: Path
 ) -> None:

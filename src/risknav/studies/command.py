@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 from importlib.util import find_spec
 from pathlib import Path
 
@@ -106,6 +107,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
@@ -125,7 +130,13 @@ def run(args: argparse.Namespace) -> int:
     for module in ("torch", "stable_baselines3"):
         if plan(study, layout).train and find_spec(module) is None:
             raise ModuleNotFoundError(f"{module} is not installed", name=module)
-    summary = run_study(study, layout, workers=args.workers, address=args.ray_address)
+    # `kill PID` stops a study like Ctrl-C: what finished is kept and summary.json written (a rerun
+    # resumes); tasks in flight are lost back to their last checkpoint
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        summary = run_study(study, layout, workers=args.workers, address=args.ray_address)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     state = "complete" if summary["complete"] else "incomplete"
     print(f"summary ({state}): {layout.relative(layout.study_dir / 'summary.json')}")
     where = f" --study-dir {args.study_dir}" if args.study_dir else ""

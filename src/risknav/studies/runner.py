@@ -116,15 +116,30 @@ def plan(study: Study, layout: Layout) -> Plan:
 class Store:
     """Stores task results in the study folder as they arrive, and says so on the log."""
 
-    def __init__(self, study: Study, layout: Layout, todo: Plan, log: Log) -> None:
+    def __init__(
+        self, study: Study, layout: Layout, todo: Plan, log: Log, summary_every_s: float = 60.0
+    ) -> None:
         self.study, self.layout, self.log = study, layout, log
         self.runs = {r.run_id: r for r in study.runs}
         self.total = len(todo.train) + len(todo.evaluate)
         self.finished = 0
+        self.summary_every_s = summary_every_s
+        self._summary_at = time.perf_counter()
 
     def _count(self, text: str) -> None:
         self.finished += 1
         self.log(f"[{self.finished}/{self.total}] {text}")
+        # keep summary.json current while the study runs (at most once a minute: it reads every result
+        # file), so that a study killed part-way still reports what it finished
+        if time.perf_counter() - self._summary_at >= self.summary_every_s:
+            self.write_summary()
+
+    def write_summary(self, **extra: Any) -> dict[str, Any]:
+        summary = build_summary(self.study, self.layout)
+        summary.update(extra)
+        write_json_atomic(self.layout.study_dir / "summary.json", summary)
+        self._summary_at = time.perf_counter()
+        return summary
 
     def train_done(self, result: dict[str, Any]) -> None:
         run = self.runs[result["run_id"]]
@@ -175,31 +190,33 @@ def run_study(
     address: str | None = None,
     use_ray: bool | None = None,
     log: Log = print,
+    summary_every_s: float = 60.0,
 ) -> dict[str, Any]:
     """Run what is left of ``study`` and write ``summary.json``; returns the summary.
 
-    ``use_ray`` None: Ray when ``workers > 1`` or an ``address`` is given, else in-process.
+    ``use_ray`` None: Ray when ``workers > 1`` or an ``address`` is given, else in-process. While tasks
+    finish, ``summary.json`` is rewritten at most every ``summary_every_s`` seconds.
     """
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     todo = plan(study, layout)
-    store = Store(study, layout, todo, log)
+    store = Store(study, layout, todo, log, summary_every_s)
     log(
         f"study {study.name}: {len(todo.train)} training runs and {len(todo.evaluate)} evaluations to do "
         f"({todo.done_train} runs and {todo.done_evaluate} evaluations already done)"
     )
     start = time.perf_counter()
     ray_wanted = (workers > 1 or address is not None) if use_ray is None else use_ray
-    if todo.train or todo.evaluate:
-        if ray_wanted:
-            from risknav.studies.on_ray import run_on_ray
+    try:
+        if todo.train or todo.evaluate:
+            if ray_wanted:
+                from risknav.studies.on_ray import run_on_ray
 
-            run_on_ray(study, layout, todo, store, workers, address)
-        else:
-            run_in_process(study, layout, todo, store)
-    summary = build_summary(study, layout)
-    summary["last_invocation_wall_s"] = time.perf_counter() - start
-    write_json_atomic(layout.study_dir / "summary.json", summary)
+                run_on_ray(study, layout, todo, store, workers, address)
+            else:
+                run_in_process(study, layout, todo, store)
+    finally:  # stopped, interrupted or with failed tasks: the summary still holds what finished
+        summary = store.write_summary(last_invocation_wall_s=time.perf_counter() - start)
     return summary
 
 
