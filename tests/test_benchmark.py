@@ -76,6 +76,24 @@ def test_crowd_scaling_times_every_model() -> None:
     r = bench_crowd_scaling(models=("social-force", "orca"), counts=(4,), steps=20)
     assert [(row["model"], row["pedestrians"]) for row in r["rows"]] == [("social-force", 4), ("orca", 4)]
     assert all(row["update_us"] > 0 and row["ratio_to_reference"] > 0 for row in r["rows"])
+    for row in r["rows"]:  # each row's ratio is to the reference timed in turns with it
+        assert row["ratio_to_reference"] == row["steps_per_second"] / row["reference_steps_per_second"]
+    assert r["reference_steps_per_second"] == max(row["reference_steps_per_second"] for row in r["rows"])
+
+
+def test_alternating_timing_takes_turns(monkeypatch: pytest.MonkeyPatch) -> None:
+    from risknav.evaluation import benchmark
+
+    order: list[str] = []
+    rates = {"a": iter([100.0, 300.0, 200.0]), "b": iter([50.0, 40.0, 60.0])}
+
+    def fake(env: str, steps: int, repeats: int = 1) -> float:
+        order.append(env)
+        return next(rates[env])
+
+    monkeypatch.setattr(benchmark, "time_env_steps", fake)
+    assert benchmark.time_env_steps_alternating(["a", "b"], 10, repeats=3) == [300.0, 60.0]  # type: ignore[list-item]
+    assert order == ["a", "b", "a", "b", "a", "b"]
 
 
 def test_benchmark_json_carries_a_machine_speed_yardstick() -> None:

@@ -259,6 +259,19 @@ def time_crowd_updates(scenario: Scenario, steps: int, seed: int = 0) -> float:
     return 1e6 * elapsed / max(steps, 1)
 
 
+def time_env_steps_alternating(
+    envs: Sequence[CrowdNavEnv], steps: int, repeats: int = REPEATS
+) -> list[float]:
+    """:func:`time_env_steps` of several envs, their ``repeats`` runs taken in turns (a, b, a, b, ...):
+    when the host slows down or speeds up during the measurement, every env meets it alike, so ratios of
+    the fastest runs stay fair."""
+    best = [0.0] * len(envs)
+    for _ in range(max(1, repeats)):
+        for i, env in enumerate(envs):
+            best[i] = max(best[i], time_env_steps(env, steps, repeats=1))
+    return best
+
+
 def bench_crowd_scaling(
     models: Sequence[str] = CROWD_MODELS,
     counts: Sequence[int] = CROWD_COUNTS,
@@ -266,19 +279,22 @@ def bench_crowd_scaling(
     perception: str = "lidar",
     repeats: int = REPEATS,
 ) -> dict[str, Any]:
-    """How a crowd model's cost grows with its pedestrians: the model's update alone and the full step
-    (the fastest of ``repeats`` identical runs, as the reference's)."""
+    """How a crowd model's cost grows with its pedestrians: the model's update alone and the full step.
+
+    Each row's full step is timed in turns with the paper's ``crossing-20`` (20 scripted discs), the
+    fastest of ``repeats`` runs each, and reported beside it and as a ratio to it: the host's speed drifts
+    over a run of minutes (``machine.python_loop_s``), a row's ratio is measured in one stretch."""
     rows = []
     with one_core() as cpu:
-        # the paper's crossing-20 (20 scripted discs) in the same run: figures as ratios to it
-        reference = time_env_steps(
-            CrowdNavEnv(scenario=BASE_SCENARIO, perception=perception), steps, repeats=repeats
-        )
+        reference_env = CrowdNavEnv(scenario=BASE_SCENARIO, perception=perception)
+        references = []
         for motion in models:
             for n in counts:
                 s = model_crowd_scenario(motion, n)
                 update_us = time_crowd_updates(s, steps)
-                rate = time_env_steps(CrowdNavEnv(scenario=s, perception=perception), steps, repeats=repeats)
+                env = CrowdNavEnv(scenario=s, perception=perception)
+                rate, reference = time_env_steps_alternating([env, reference_env], steps, repeats)
+                references.append(reference)
                 rows.append(
                     {
                         "model": motion,
@@ -286,13 +302,14 @@ def bench_crowd_scaling(
                         "update_us": update_us,
                         "steps_per_second": rate,
                         "us_per_step": 1e6 / rate,
+                        "reference_steps_per_second": reference,
                         "ratio_to_reference": rate / reference,
                     }
                 )
     return {
         "benchmark": "crowd-scaling",
         "reference_scenario": BASE_SCENARIO,
-        "reference_steps_per_second": reference,
+        "reference_steps_per_second": max(references) if references else None,
         "perception": perception,
         "timed_steps": steps,
         "repeats": repeats,
@@ -339,9 +356,11 @@ def format_crowd_scaling(result: dict[str, Any]) -> str:
             r["pedestrians"],
             f"{r['update_us']:.1f}",
             f"{r['steps_per_second']:.0f}",
+            f"{r['reference_steps_per_second']:.0f}",
             f"{r['ratio_to_reference']:.2f}",
         ]
         for r in result["rows"]
     ]
-    ref = f"x {result['reference_scenario']} ({result['reference_steps_per_second']:.0f}/s)"
-    return format_table(["model", "pedestrians", "update us", "step/s", ref], rows, align="lrrrr")
+    ref = result["reference_scenario"]
+    headers = ["model", "pedestrians", "update us", "step/s", f"{ref} step/s (in turns)", f"x {ref}"]
+    return format_table(headers, rows, align="lrrrrr")
