@@ -103,6 +103,14 @@ def test_tiny_study_writes_the_summary(in_process: tuple[dict[str, Any], Layout]
         assert "per_episode" not in result and "wall_time_s" not in result
         assert run["config"]["seed"] == run["seed"] and run["config"]["total_steps"] == 800
     assert not (layout.study_dir / ".scratch").exists() or not any((layout.study_dir / ".scratch").iterdir())
+    # the driver's wall-clock and the tasks' own time, kept apart from the figures
+    (record,) = summary["invocations"]
+    assert record["workers"] == 1 and record["ray"] is False and record["stopped_early"] is False
+    assert record["tasks_planned"] == record["tasks_finished"] == 8
+    task_s = sum(
+        r["timing"]["train_wall_s"] + sum(r["timing"]["eval_wall_s"].values()) for r in summary["runs"]
+    )
+    assert abs(record["task_s"] - task_s) < 1e-6 and 0 < record["task_s"] <= record["wall_s"] + 1e-6
 
 
 def test_ray_gives_the_same_figures(
@@ -131,7 +139,7 @@ def test_resume_skips_finished_work(in_process: tuple[dict[str, Any], Layout], t
     kept = {
         p: p.stat().st_mtime_ns
         for p in layout.study_dir.rglob("*")
-        if p.is_file() and p.name != "summary.json"
+        if p.is_file() and p.name not in ("summary.json", "invocations.json")
     }
     log: list[str] = []
     run_study(study, layout, log=log.append)
@@ -180,6 +188,8 @@ def test_a_killed_study_leaves_a_summary_of_what_it_finished(
     assert summary["complete"] is False
     assert len(summary["runs"]) == len(study.runs)
     assert sum(len(r["results"]) for r in summary["runs"]) == 1  # of 4 evaluations
+    (record,) = summary["invocations"]
+    assert record["stopped_early"] is True and record["tasks_finished"] == 5
     assert _figures(summary)[0][:4] == _figures(in_process[0])[0][:4]
     report = write_report(layout.study_dir / "summary.json", tmp_path / "studies.md", tmp_path / "img")
     assert "not complete" in report.read_text()
@@ -257,6 +267,8 @@ def test_report_from_summary_alone(in_process: tuple[dict[str, Any], Layout], tm
     assert "Design notes." in text and "More notes." in text and "\nold\n" not in text
     assert "| k1 | 2 |" in text and "| scan-only | 2 |" in text and "success vs k1" in text
     assert "did not evaluate the `v1` suite" in text
+    assert "### Cost" in text and "CPU-hours for 4 runs" in text and "4 evaluations" in text
+    assert "Driver wall-clock, as recorded for 1 invocation(s)" in text and "--workers 1" in text
     assert (tmp_path / "docs" / "img" / "study_tiny_variants.png").is_file()
     first = text
     write_report(summary_path, out, tmp_path / "docs" / "img")

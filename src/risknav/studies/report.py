@@ -218,9 +218,39 @@ def results_section(summary: dict[str, Any], images: Sequence[tuple[str, str]]) 
             "",
             *suite_table(summary, suite_name),
         ]
+    lines += ["", "### Cost", "", *cost_lines(summary)]
     lines += ["", "### Beside the paper", "", *paper_comparison(summary)]
     for caption, rel in images:
         lines += ["", f"![{caption}]({rel})"]
+    return lines
+
+
+def cost_lines(summary: dict[str, Any]) -> list[str]:
+    """What the finished tasks cost (their own wall-clock, one CPU each) and the driver's recorded
+    wall-clock, from the summary alone."""
+    runs = summary["runs"]
+    train_s = [float(r["timing"]["train_wall_s"]) for r in runs]
+    eval_s = [float(s) for r in runs for s in r["timing"]["eval_wall_s"].values()]
+    lines = [
+        f"Task time, each task on one CPU: training {sum(train_s) / 3600:.1f} CPU-hours for {len(train_s)} "
+        f"runs ({sum(train_s) / max(len(train_s), 1) / 60:.0f} min per run), evaluation "
+        f"{sum(eval_s) / 3600:.1f} CPU-hours for {len(eval_s)} evaluations "
+        f"({sum(eval_s) / max(len(eval_s), 1):.0f} s each)."
+    ]
+    records = summary.get("invocations") or []
+    if records:
+        wall = sum(float(r["wall_s"]) for r in records)
+        task = sum(float(r["task_s"]) for r in records)
+        finished = sum(int(r["tasks_finished"]) for r in records)
+        workers = sorted({int(r["workers"]) for r in records})
+        lines += [
+            "",
+            f"Driver wall-clock, as recorded for {len(records)} invocation(s) from {records[0]['started']}: "
+            f"{wall / 3600:.2f} h with --workers {'/'.join(map(str, workers))}, in which {finished} tasks "
+            f"finished holding {task / 3600:.2f} CPU-hours, {task / wall if wall > 0 else 0.0:.2f} CPUs busy "
+            "on average (tasks in flight when an invocation stopped are not counted; invocations before "
+            "the record was kept are missing from it).",
+        ]
     return lines
 
 

@@ -21,6 +21,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,11 @@ class Layout:
 
     def train_json(self, run: Run) -> Path:
         return self.run_dir(run) / "train.json"
+
+    @property
+    def invocations_json(self) -> Path:
+        """The driver's record of each invocation that had work: start, wall-clock, workers, tasks."""
+        return self.study_dir / "invocations.json"
 
     def eval_json(self, run: Run, scenario: str) -> Path:
         return self.run_dir(run) / "eval" / f"{scenario}.json"
@@ -123,6 +129,7 @@ class Store:
         self.runs = {r.run_id: r for r in study.runs}
         self.total = len(todo.train) + len(todo.evaluate)
         self.finished = 0
+        self.task_s = 0.0  # the finished tasks' own wall-clock, summed (each task holds one CPU)
         self.summary_every_s = summary_every_s
         self._summary_at = time.perf_counter()
 
@@ -147,12 +154,14 @@ class Store:
         write_json_atomic(self.layout.train_json(run), result["record"])
         shutil.rmtree(self.layout.scratch(run), ignore_errors=True)
         rec = result["record"]
+        self.task_s += float(rec["train_wall_s"])
         self._count(f"trained {run.run_id}: {rec['timesteps']} steps policy, {rec['train_wall_s']:.0f} s")
 
     def eval_done(self, result: dict[str, Any]) -> None:
         run = self.runs[result["run_id"]]
         write_json_atomic(self.layout.eval_json(run, result["scenario"]), result)
         r = result["result"]
+        self.task_s += float(result["timing"]["wall_time_s"])
         self._count(
             f"evaluated {run.run_id} on {result['scenario']}: success {r['success_rate']:.2f} "
             f"collision {r['collision_rate']:.2f}, {result['timing']['wall_time_s']:.0f} s"
@@ -206,7 +215,9 @@ def run_study(
         f"({todo.done_train} runs and {todo.done_evaluate} evaluations already done)"
     )
     start = time.perf_counter()
+    started = datetime.now(UTC).isoformat(timespec="seconds")
     ray_wanted = (workers > 1 or address is not None) if use_ray is None else use_ray
+    completed = False
     try:
         if todo.train or todo.evaluate:
             if ray_wanted:
@@ -215,9 +226,34 @@ def run_study(
                 run_on_ray(study, layout, todo, store, workers, address)
             else:
                 run_in_process(study, layout, todo, store)
+        completed = True
     finally:  # stopped, interrupted or with failed tasks: the summary still holds what finished
-        summary = store.write_summary(last_invocation_wall_s=time.perf_counter() - start)
+        wall = time.perf_counter() - start
+        if store.total:
+            record_invocation(
+                layout,
+                {
+                    "started": started,
+                    "wall_s": wall,
+                    "workers": workers,
+                    "ray": ray_wanted,
+                    "cluster": address is not None,
+                    "tasks_planned": store.total,
+                    "tasks_finished": store.finished,
+                    "task_s": store.task_s,
+                    "stopped_early": not completed,
+                },
+            )
+        summary = store.write_summary(last_invocation_wall_s=wall)
     return summary
+
+
+def record_invocation(layout: Layout, record: dict[str, Any]) -> None:
+    """Append one invocation's record to ``invocations.json`` (a list; rewritten atomically)."""
+    path = layout.invocations_json
+    records = json.loads(path.read_text()) if path.is_file() else []
+    records.append(record)
+    write_json_atomic(path, records)
 
 
 # ------------------------------------------------------------------------------------------ summary
@@ -251,6 +287,7 @@ def build_summary(study: Study, layout: Layout) -> dict[str, Any]:
             }
         )
     todo = plan(study, layout)
+    invocations = json.loads(layout.invocations_json.read_text()) if layout.invocations_json.is_file() else []
     return {
         "study": study.describe(),
         "suites": {
@@ -258,4 +295,5 @@ def build_summary(study: Study, layout: Layout) -> dict[str, Any]:
         },
         "complete": not todo.train and not todo.evaluate,
         "runs": runs,
+        "invocations": invocations,
     }
