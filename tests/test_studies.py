@@ -328,6 +328,18 @@ def test_intervals_match_known_values() -> None:
     assert round(d, 4) == 0.2 and round(lo, 4) == 0.0524 and round(hi, 4) == 0.3339
 
 
+def test_seed_intervals_stay_inside_what_a_figure_can_be() -> None:
+    runs = [
+        {"results": {"s": {"success_rate": r, "collision_rate": 1 - r, "social_score": 100 * r}}}
+        for r in (0.97, 1.0, 1.0)
+    ]
+    for key, (lo, hi) in (("success_rate", (0, 1)), ("collision_rate", (0, 1)), ("social_score", (0, 100))):
+        est = stats.across_seeds(runs, ["s"], key)
+        assert est.ci is not None and lo <= est.ci[0] <= est.mean <= est.ci[1] <= hi, (key, est)
+    raw = stats.mean_interval([0.97, 1.0, 1.0])[1]
+    assert raw is not None and raw[1] > 1.0  # the plain t interval passes 100 %; the clipped one does not
+
+
 def test_dry_run_of_the_paper_study(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["study", "--config", str(ROOT / "configs" / "studies" / "paper.toml"), "--dry-run"]) == 0
     out = capsys.readouterr().out

@@ -39,10 +39,24 @@ def run_figure(run: dict[str, Any], scenarios: Sequence[str], key: str) -> float
     return float(np.mean(values)) if values else None
 
 
+def bounds(key: str) -> tuple[float, float]:
+    """The range a figure can take: a rate ``[0, 1]``, a score ``[0, 100]``, a time ``[0, inf)``."""
+    if key.endswith("_rate"):
+        return 0.0, 1.0
+    if "score" in key:
+        return 0.0, 100.0
+    return 0.0, math.inf
+
+
 def across_seeds(runs: Sequence[dict[str, Any]], scenarios: Sequence[str], key: str) -> Estimate:
+    """The mean over seeds of a run figure, with its t interval clipped to the figure's range (three seeds
+    near 100 % give a symmetric interval past 100 %, which no run can reach)."""
     values = [v for v in (run_figure(r, scenarios, key) for r in runs) if v is not None]
     mean, ci = mean_interval(values)
-    return Estimate(mean, None if ci is None else (ci[0], ci[1]), len(values))
+    if ci is None:
+        return Estimate(mean, None, len(values))
+    lo, hi = bounds(key)
+    return Estimate(mean, (max(lo, ci[0]), min(hi, ci[1])), len(values))
 
 
 def pooled_rate(runs: Sequence[dict[str, Any]], scenarios: Sequence[str], key: str) -> tuple[int, int]:
