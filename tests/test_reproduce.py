@@ -98,3 +98,35 @@ def test_learning_curve_panels_are_named_after_the_run() -> None:
 
     assert _run_label(Path("src/risknav/agents/pretrained/crowd-seed1_validation.csv")) == "crowd-seed1"
     assert _run_label(Path("runs/mix__crowd__0__20261216/validation.csv")) == "mix__crowd__0__20261216"
+
+
+def test_targets_table_marks_each_target() -> None:
+    from risknav.evaluation.reproduce import targets_table
+    from risknav.sim.scenarios import PAPER_TESTS, SOCIAL_TESTS
+
+    fast = [c for c in suite("v1") if c.endswith("-fast")]
+    hard = SOCIAL_TESTS[0]  # the reference planner itself reaches only 92 % here
+
+    def row(policy: str, scenario: str, rate: float) -> dict[str, object]:
+        return {"policy": policy, "scenario": scenario, "success_rate": rate, "episodes": 100}
+
+    results = [row("baseline:oracle-mpc", s, 0.92 if s == hard else 1.0) for s in SOCIAL_TESTS]
+    results += [row("baseline:cp-avoid", s, 0.5) for s in SOCIAL_TESTS]
+    for s in SOCIAL_TESTS:  # good: 90 % where the planner gets 92 (within 3 points); bad: 90 % everywhere
+        results += [row("pretrained:good", s, 0.90 if s == hard else 0.96), row("pretrained:bad", s, 0.90)]
+    for s in PAPER_TESTS:
+        results += [
+            row("pretrained:good", s, 1.0),
+            row("pretrained:bad", s, 0.98 if s == PAPER_TESTS[0] else 1.0),
+        ]
+    for s in fast:
+        results += [row("pretrained:good", s, 0.96), row("pretrained:bad", s, 0.5)]
+    lines = {line.split(" | ")[0]: line for line in targets_table(results)[2:]}
+    n = len(SOCIAL_TESTS)
+    good, bad = lines["| pretrained:good"].split(" | ")[1:], lines["| pretrained:bad"].split(" | ")[1:]
+    assert good[0] == "100 (yes)" and good[1] == f"{n} of {n} (yes)" and good[2].endswith("(yes)")
+    assert good[3].strip(" |") == "96 (yes)"
+    # 90 % counts only where the planner itself stays below 95 % and within 3 points of it
+    assert bad[0] == "98 (no)" and bad[1] == f"1 of {n} (no)" and bad[2].endswith("(yes)")
+    assert bad[3].strip(" |") == "50 (no)"
+    assert all(not line.startswith("| baseline:") for line in lines)  # baselines are not judged

@@ -233,6 +233,69 @@ def social_tables(results: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+TARGET_PAPER = 0.99
+TARGET_SOCIAL = 0.95
+TARGET_SOCIAL_MARGIN = 0.03
+TARGET_FAST = 0.95
+REFERENCE_PLANNER = "baseline:oracle-mpc"
+HAND_BASELINE = "baseline:cp-avoid"
+
+
+def targets_table(results: list[dict[str, Any]]) -> list[str]:
+    """Each learned policy against the crowd policy's targets (issue 8): >= 99 % on each paper test,
+    >= 95 % on each social scenario (or within 3 points of ``baseline:oracle-mpc`` where the reference
+    planner itself stays below 95 %), the social suite pooled above ``baseline:cp-avoid`` (Wilson
+    intervals apart) and >= 95 % on each v1 fast test. Empty without social results."""
+    by = {(r["policy"], r["scenario"]): r for r in results}
+    policies = sorted({r["policy"] for r in results if r["scenario"] in SOCIAL_TESTS})
+    learned = [p for p in policies if not p.startswith("baseline:")]
+    if not learned:
+        return []
+    fast = [c for c in suite("v1") if c.endswith("-fast")]
+    hand = [by[(HAND_BASELINE, s)] for s in SOCIAL_TESTS if (HAND_BASELINE, s) in by]
+    hand_hi = _pooled(hand, "success_rate")[2] if len(hand) == len(SOCIAL_TESTS) else None
+
+    def social_ok(p: str, s: str) -> bool:
+        rate = by[(p, s)]["success_rate"]
+        ref = by.get((REFERENCE_PLANNER, s))
+        if rate >= TARGET_SOCIAL:
+            return True
+        return (
+            ref is not None
+            and ref["success_rate"] < TARGET_SOCIAL
+            and rate >= ref["success_rate"] - TARGET_SOCIAL_MARGIN
+        )
+
+    def mark(ok: bool) -> str:
+        return "yes" if ok else "no"
+
+    lines = [
+        "| policy | paper tests: lowest % (>= 99 each) | social scenarios at target (>= 95 %, or within 3 of "
+        f"{REFERENCE_PLANNER}) | social pooled % vs {HAND_BASELINE} (intervals apart) | v1 fast tests: "
+        "lowest % (>= 95 each) |",
+        "|---|---|---|---|---|",
+    ]
+    for p in learned:
+        paper = [by[(p, s)]["success_rate"] for s in PAPER_TESTS if (p, s) in by]
+        social = [s for s in SOCIAL_TESTS if (p, s) in by]
+        fast_rates = [by[(p, s)]["success_rate"] for s in fast if (p, s) in by]
+        at = sum(social_ok(p, s) for s in social)
+        v, lo, hi, _ = _pooled([by[(p, s)] for s in social], "success_rate")
+        cells = [
+            "-"
+            if len(paper) < len(PAPER_TESTS)
+            else f"{100 * min(paper):.0f} ({mark(min(paper) >= TARGET_PAPER)})",
+            f"{at} of {len(social)} ({mark(at == len(SOCIAL_TESTS))})",
+            f"{100 * v:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+            + ("" if hand_hi is None or len(social) < len(SOCIAL_TESTS) else f" ({mark(lo > hand_hi)})"),
+            "-"
+            if not fast_rates
+            else f"{100 * min(fast_rates):.0f} ({mark(min(fast_rates) >= TARGET_FAST)})",
+        ]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def failing_episodes(results: list[dict[str, Any]], policy: str, limit: int = 5) -> list[str]:
     """Per scenario of the social suite, the first seeds where ``policy`` failed (to re-run or render)."""
     lines = []
@@ -486,6 +549,17 @@ def write_report(
             *social_tables(results),
             "",
         ]
+        targets = targets_table(results)
+        if targets:
+            lines += [
+                "### Against the crowd policy's targets",
+                "",
+                "Each learned policy against what a crowd policy should reach (100 episodes per scenario, "
+                "collisions counted as failures): a cell says `yes` where the target is met.",
+                "",
+                *targets,
+                "",
+            ]
         for policy in sorted({r["policy"] for r in results if r["scenario"] in SOCIAL_TESTS}):
             fails = failing_episodes(results, policy)
             if fails:
