@@ -102,3 +102,12 @@ def test_benchmark_json_carries_a_machine_speed_yardstick() -> None:
     assert 0 < python_loop_s(10_000) < python_loop_s(1_000_000)
     machine = _machine()
     assert machine["python_loop_s"] > 0 and {"platform", "numba", "numpy"} <= machine.keys()
+
+
+def test_scenarios_benchmark_times_each_scenario() -> None:
+    from risknav.evaluation.benchmark import bench_scenarios
+
+    rows = bench_scenarios(["crossing-4-slow", "replay-zara"], steps=20, repeats=2)
+    assert [r["scenario"] for r in rows] == ["crossing-4-slow", "replay-zara"]
+    assert all(r["steps_per_second"] > 0 and r["repeats"] == 2 for r in rows)
+    assert rows[0]["machine"] is rows[1]["machine"]  # one measurement, one yardstick

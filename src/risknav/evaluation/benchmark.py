@@ -245,6 +245,33 @@ def bench_scenario(
     }
 
 
+def bench_scenarios(
+    scenarios: Sequence[str | Scenario], steps: int = 2000, perception: str = "lidar", repeats: int = REPEATS
+) -> list[dict[str, Any]]:
+    """:func:`bench_scenario` for several scenarios, their runs taken in turns
+    (:func:`time_env_steps_alternating`), so that a slow spell of the host hits all of them alike."""
+    specs = [get_scenario(s) for s in scenarios]
+    with one_core() as cpu:
+        envs = [CrowdNavEnv(scenario=s, perception=perception) for s in specs]
+        rates = time_env_steps_alternating(envs, steps, repeats)
+    machine = _machine()
+    return [
+        {
+            "benchmark": "sim-scenario",
+            "scenario": s.name,
+            "perception": perception,
+            "obstacles": int(env.world.obstacle_positions.shape[0]),
+            "timed_steps": steps,
+            "repeats": repeats,
+            "steps_per_second": rate,
+            "us_per_step": 1e6 / rate,
+            "pinned_cpu": cpu,
+            "machine": machine,
+        }
+        for s, env, rate in zip(specs, envs, rates, strict=True)
+    ]
+
+
 def time_crowd_updates(scenario: Scenario, steps: int, seed: int = 0) -> float:
     """Microseconds per crowd-model update alone (the world's other work excluded), robot standing."""
     world = World(scenario)
