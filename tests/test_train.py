@@ -65,10 +65,19 @@ def test_run_folder_and_resume(tmp_path: Path) -> None:
     assert (run / "logs" / "progress.csv").is_file()
     assert (run / "checkpoints" / "latest_model.zip").is_file()
     # resume to a larger budget continues from the checkpoint rather than starting over
-    resumed = train(TrainConfig(**TINY), resume=run, total_steps=600)  # type: ignore[arg-type]
+    latest = run / "checkpoints" / "latest.json"
+    before = json.loads(latest.read_text())
+    assert before["timesteps"] == 400 and before["wall_s"] > 0
+    before["wall_s"] = 1000.0  # as if the first attempt had taken that long up to its checkpoint
+    latest.write_text(json.dumps(before))
+    resumed = train(TrainConfig(**TINY), resume=run, total_steps=800)  # type: ignore[arg-type]
     assert resumed == run
+    # the wall-clock of a resumed run goes on from the checkpoint's, in the checkpoint and the curve
+    assert json.loads(latest.read_text())["wall_s"] > 1000.0
+    rows = (run / "validation.csv").read_text().splitlines()
+    assert float(rows[-1].split(",")[1]) > 1000.0
     header = load_policy_file(run / "final.npz").meta
-    assert header["timesteps"] == 600
+    assert header["timesteps"] == 800
     policy = load_policy(str(run))
     assert policy.observation == ObservationSpec(k=1, cp="full", scan_sectors=36, perception="oracle")
 

@@ -271,9 +271,12 @@ def _callback_class() -> type:
     class RunCallback(BaseCallback):  # type: ignore[misc]
         """Progress bar, periodic validation with best-policy export, and resumable checkpoints."""
 
-        def __init__(self, cfg: TrainConfig, run_dir: Path, start_wall: float) -> None:
+        def __init__(
+            self, cfg: TrainConfig, run_dir: Path, start_wall: float, wall_before: float = 0.0
+        ) -> None:
             super().__init__()
             self.cfg, self.run_dir, self.start_wall = cfg, run_dir, start_wall
+            self.wall_before = wall_before  # seconds a resumed run had trained up to its checkpoint
             self.next_eval = cfg.eval_every_steps
             self.next_ckpt = cfg.checkpoint_every_steps
             self.best = -1.0
@@ -322,7 +325,7 @@ def _callback_class() -> type:
             recent = self.outcomes[-200:]
             row = {
                 "timesteps": self.num_timesteps,
-                "wall_s": round(time.time() - self.start_wall, 1),
+                "wall_s": round(self._wall_s(), 1),
                 "train_success_recent": (recent.count("success") / len(recent)) if recent else 0.0,
                 "validate_s": round(time.perf_counter() - t0, 1),
                 **result,
@@ -361,9 +364,25 @@ def _callback_class() -> type:
             model: Any = self.model
             model.save(ck / "latest_model.zip")
             model.save_replay_buffer(ck / "latest_replay.pkl")
-            (ck / "latest.json").write_text(json.dumps({"timesteps": self.num_timesteps}))
+            (ck / "latest.json").write_text(
+                json.dumps({"timesteps": self.num_timesteps, "wall_s": self._wall_s()})
+            )
+
+        def _wall_s(self) -> float:
+            """Wall-clock of training so far, across resumes (the part after a checkpoint that a killed
+            attempt lost is not counted)."""
+            return self.wall_before + time.time() - self.start_wall
 
     return RunCallback
+
+
+def checkpoint_wall_s(run_dir: Path) -> float:
+    """Training wall-clock up to a run's last checkpoint (0 for a checkpoint from before it was kept)."""
+    path = run_dir / "checkpoints" / "latest.json"
+    try:
+        return float(json.loads(path.read_text()).get("wall_s", 0.0))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return 0.0
 
 
 def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any]) -> Path:
@@ -459,7 +478,7 @@ def train(
         )
         reset = True
     model.set_logger(logger)
-    callback = _callback_class()(cfg, run_dir, time.time())
+    callback = _callback_class()(cfg, run_dir, time.time(), 0.0 if reset else checkpoint_wall_s(run_dir))
     remaining = cfg.total_steps - (0 if reset else model.num_timesteps)
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset, log_interval=10)

@@ -237,6 +237,14 @@ def cost_lines(summary: dict[str, Any]) -> list[str]:
         f"{sum(eval_s) / 3600:.1f} CPU-hours for {len(eval_s)} evaluations "
         f"({sum(eval_s) / max(len(eval_s), 1):.0f} s each)."
     ]
+    partial = [
+        r for r in runs if r["timing"].get("resumed") and not r["timing"].get("train_wall_s_before_resume")
+    ]
+    if partial:
+        lines[0] += (
+            f" {len(partial)} run(s) resumed from a checkpoint that did not record the time before it count "
+            "only their last attempt."
+        )
     records = summary.get("invocations") or []
     if records:
         wall = sum(float(r["wall_s"]) for r in records)

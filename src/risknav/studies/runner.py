@@ -283,7 +283,12 @@ def build_summary(study: Study, layout: Layout) -> dict[str, Any]:
                 "selected": selection.get("selected"),
                 "git_commit": record["provenance"].get("git_commit", ""),
                 "results": results,
-                "timing": {"train_wall_s": record["train_wall_s"], "eval_wall_s": eval_s},
+                "timing": {
+                    "train_wall_s": record["train_wall_s"],
+                    "resumed": bool(record.get("resumed")),
+                    "train_wall_s_before_resume": record.get("train_wall_s_before_resume"),
+                    "eval_wall_s": eval_s,
+                },
             }
         )
     todo = plan(study, layout)

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from risknav.agents.td3 import load_policy_file
-from risknav.agents.train import TrainConfig, train
+from risknav.agents.train import TrainConfig, checkpoint_wall_s, train
 from risknav.config import from_mapping
 from risknav.evaluation.rollout import evaluate_many
 from risknav.evaluation.select import select
@@ -80,6 +80,7 @@ def train_task(
     log = io.StringIO()
     try:
         resume = _resumable(work)
+        before = checkpoint_wall_s(resume) if resume is not None else 0.0
         with contextlib.redirect_stdout(log):
             run_dir = train(cfg, runs_dir=work, resume=resume)
             chosen = run_dir / "policy.npz"
@@ -95,7 +96,10 @@ def train_task(
             "selection": selection,
             "validation": _validation_rows(run_dir),
             "provenance": json.loads((run_dir / "run.json").read_text()),
-            "train_wall_s": time.perf_counter() - start,
+            # this attempt's wall-clock plus, for a resumed run, the earlier attempts' up to the checkpoint
+            # (0 for checkpoints written before that was recorded)
+            "train_wall_s": time.perf_counter() - start + before,
+            "train_wall_s_before_resume": before,
         }
         return {"run_id": run_id, "policy_npz": chosen.read_bytes(), "record": record}
     finally:
