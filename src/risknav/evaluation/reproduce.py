@@ -424,8 +424,13 @@ def plot_learning_curve(validation_csvs: Path | list[Path], path: Path) -> Path 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(runs), figsize=(6.2 * len(runs), 3.6), squeeze=False, sharey=True)
-    for ax, (f, rows) in zip(axes[0], runs, strict=True):
+    cols = min(3, len(runs))  # a grid, so that many runs stay readable
+    n_rows = math.ceil(len(runs) / cols)
+    fig, axes = plt.subplots(n_rows, cols, figsize=(6.2 * cols, 3.6 * n_rows), squeeze=False, sharey=True)
+    flat = [ax for row in axes for ax in row]
+    for ax in flat[len(runs) :]:
+        ax.set_visible(False)
+    for ax, (f, rows) in zip(flat, runs, strict=False):
         minutes = [float(r["wall_s"]) / 60 for r in rows]
         for key in _curve_columns(list(rows[0])):
             ax.plot(minutes, [100 * float(r[key]) for r in rows], marker=".", label=key)
@@ -433,7 +438,8 @@ def plot_learning_curve(validation_csvs: Path | list[Path], path: Path) -> Path 
         ax.set_title(f"{_run_label(f)}: {rows[-1]['timesteps']} steps in {minutes[-1]:.0f} min", fontsize=8)
         ax.set_ylim(0, 102)
         ax.legend(fontsize=7)
-    axes[0][0].set_ylabel("success % (validation seeds)")
+    for row in axes:
+        row[0].set_ylabel("success % (validation seeds)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
