@@ -99,7 +99,10 @@ def plot_ablations(summary: dict[str, Any], path: Path) -> Path | None:
         ax.set_xticks(x, variants, rotation=20)
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(title="suite", ncols=len(suites))
+    # beside the bars, not over them
+    axes[0].legend(
+        title="suite", ncols=len(suites), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False
+    )
     fig.suptitle(f"study {summary['study']['name']}: variants side by side (95% t interval across seeds)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
