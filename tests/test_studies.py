@@ -409,6 +409,20 @@ def test_missing_summary_is_one_line(tmp_path: Path) -> None:
     )
 
 
+def test_summary_flag_rebuilds_the_summary_from_the_folder(
+    in_process: tuple[dict[str, Any], Layout], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "copy"
+    shutil.copytree(in_process[1].root, root)
+    (root / "studies" / "tiny" / "summary.json").unlink()
+    config = str(root / "tiny.toml")
+    study_dir = str(root / "studies" / "tiny")
+    assert cli.main(["study", "--config", config, "--study-dir", study_dir, "--summary"]) == 0
+    assert "summary (complete, 4 runs)" in capsys.readouterr().out
+    rebuilt = json.loads((root / "studies" / "tiny" / "summary.json").read_text())
+    assert _figures(rebuilt) == _figures(in_process[0])
+
+
 def test_a_killed_training_resumes_only_from_a_checkpoint(tmp_path: Path) -> None:
     from risknav.studies.tasks import _resumable
 

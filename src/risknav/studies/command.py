@@ -11,7 +11,7 @@ from pathlib import Path
 
 from risknav.config import ConfigError
 from risknav.studies.grid import Study, load_study
-from risknav.studies.runner import Layout, Plan, plan, run_study
+from risknav.studies.runner import Layout, Plan, build_summary, plan, run_study, write_json_atomic
 
 VALIDATION_SCENARIOS = 5
 """Scenarios a legacy run validates on (its training crowd and the four paper tests)."""
@@ -98,6 +98,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ray-address", metavar="ADDR", help="run the tasks on this existing Ray cluster")
     parser.add_argument("--dry-run", action="store_true", help="print the plan and its cost; run nothing")
     parser.add_argument("--report", action="store_true", help="regenerate the report from summary.json only")
+    parser.add_argument(
+        "--summary",
+        action="store_true",
+        help="rebuild summary.json from the study folder's finished tasks; run nothing",
+    )
     parser.add_argument("--study-dir", help="the study folder (default: studies/<name>)")
     parser.add_argument(
         "--report-out", default="docs/studies.md", help="report file (default docs/studies.md)"
@@ -124,6 +129,13 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.dry_run:
         print(dry_run(study, layout, args.workers))
+        return 0
+    if args.summary:
+        summary = build_summary(study, layout)
+        write_json_atomic(layout.study_dir / "summary.json", summary)
+        state = "complete" if summary["complete"] else "incomplete"
+        where = layout.relative(layout.study_dir / "summary.json")
+        print(f"summary ({state}, {len(summary['runs'])} runs): {where}")
         return 0
     if (args.workers > 1 or args.ray_address) and find_spec("ray") is None:
         raise ModuleNotFoundError("ray is not installed", name="ray")
