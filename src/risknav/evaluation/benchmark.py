@@ -227,22 +227,7 @@ def bench_scenario(
 ) -> dict[str, Any]:
     """The full env step (360 beams, default perception) on any scenario; ``steps_per_second`` at top (the
     fastest of ``repeats`` identical seeded runs, see :func:`time_env_steps`)."""
-    s = get_scenario(scenario)
-    with one_core() as cpu:
-        env = CrowdNavEnv(scenario=s, perception=perception)
-        rate = time_env_steps(env, steps, repeats=repeats)
-    return {
-        "benchmark": "sim-scenario",
-        "scenario": s.name,
-        "perception": perception,
-        "obstacles": int(env.world.obstacle_positions.shape[0]),
-        "timed_steps": steps,
-        "repeats": repeats,
-        "steps_per_second": rate,
-        "us_per_step": 1e6 / rate,
-        "pinned_cpu": cpu,
-        "machine": _machine(),
-    }
+    return bench_scenarios([scenario], steps, perception, repeats)[0]
 
 
 def bench_scenarios(
