@@ -154,7 +154,8 @@ class Store:
         write_json_atomic(self.layout.train_json(run), result["record"])
         shutil.rmtree(self.layout.scratch(run), ignore_errors=True)
         rec = result["record"]
-        self.task_s += float(rec["train_wall_s"])
+        # this invocation's share: a resumed run's time before its checkpoint was spent in an earlier one
+        self.task_s += float(rec["train_wall_s"]) - float(rec.get("train_wall_s_before_resume") or 0.0)
         self._count(f"trained {run.run_id}: {rec['timesteps']} steps policy, {rec['train_wall_s']:.0f} s")
 
     def eval_done(self, result: dict[str, Any]) -> None:
