@@ -11,7 +11,7 @@ from pathlib import Path
 
 from risknav.config import ConfigError
 from risknav.studies.grid import Study, load_study
-from risknav.studies.runner import Layout, Plan, build_summary, plan, run_study, write_json_atomic
+from risknav.studies.runner import Layout, Plan, plan, run_study, write_summary
 
 VALIDATION_SCENARIOS = 5
 """Scenarios a legacy run validates on (its training crowd and the four paper tests)."""
@@ -131,8 +131,7 @@ def run(args: argparse.Namespace) -> int:
         print(dry_run(study, layout, args.workers))
         return 0
     if args.summary:
-        summary = build_summary(study, layout)
-        write_json_atomic(layout.study_dir / "summary.json", summary)
+        summary = write_summary(study, layout)
         state = "complete" if summary["complete"] else "incomplete"
         where = layout.relative(layout.study_dir / "summary.json")
         print(f"summary ({state}, {len(summary['runs'])} runs): {where}")

@@ -142,11 +142,8 @@ class Store:
             self.write_summary()
 
     def write_summary(self, **extra: Any) -> dict[str, Any]:
-        summary = build_summary(self.study, self.layout)
-        summary.update(extra)
-        write_json_atomic(self.layout.study_dir / "summary.json", summary)
         self._summary_at = time.perf_counter()
-        return summary
+        return write_summary(self.study, self.layout, **extra)
 
     def train_done(self, result: dict[str, Any]) -> None:
         run = self.runs[result["run_id"]]
@@ -258,6 +255,14 @@ def record_invocation(layout: Layout, record: dict[str, Any]) -> None:
 
 
 # ------------------------------------------------------------------------------------------ summary
+def write_summary(study: Study, layout: Layout, **extra: Any) -> dict[str, Any]:
+    """Rebuild ``summary.json`` from the study folder (plus ``extra`` keys), write it, return it."""
+    summary = build_summary(study, layout)
+    summary.update(extra)
+    write_json_atomic(layout.study_dir / "summary.json", summary)
+    return summary
+
+
 def build_summary(study: Study, layout: Layout) -> dict[str, Any]:
     """``summary.json`` from the study folder's files alone (only finished work appears in it)."""
     runs = []
