@@ -73,6 +73,28 @@ def pedestrian_clearance(
     return best
 
 
+@numba.njit(cache=True)
+def _ground_truth_kernel(
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    active: NDArray[np.bool_],
+    pedestrian: NDArray[np.bool_],
+    robot_radius: float,
+    dt: float,
+) -> tuple[float, float, float]:
+    """:func:`~risknav.risk.probability.ground_truth_risk` and :func:`pedestrian_clearance` in one call
+    (the step's ground truth: one compiled call costs less than two)."""
+    clearance, max_p_ttc = ground_truth_risk(
+        x, y, v * math.cos(theta), v * math.sin(theta), positions, velocities, radii, robot_radius, dt
+    )
+    return clearance, max_p_ttc, pedestrian_clearance(x, y, positions, radii, active, pedestrian)
+
+
 def nominal_radius(scenario: Scenario) -> float:
     """The scan perception's nominal obstacle radius: the median of the scenario's obstacle radii.
 
@@ -192,7 +214,8 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: NDArray[np.float32]
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        return self.step_command(*self.action_to_command(action))
+        # command_from_action checks the action and lands within the robot's limits: nothing to clip
+        return self._advance(*command_from_action(action, self.robot_cfg))
 
     def step_command(
         self, v_mps: float, w_radps: float
@@ -206,27 +229,32 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         rc = self.robot_cfg
         v = min(rc.max_v_mps, max(0.0, float(v_mps)))
         w = min(rc.max_w_radps, max(-rc.max_w_radps, float(w_radps)))
-        collided = self.world.step(v, w)
+        return self._advance(v, w)
+
+    def _advance(self, v: float, w: float) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        if self.outcome is not Outcome.RUNNING:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        world = self.world
+        collided = world.step(v, w)
         self.steps += 1
         obs = self._observe()
         info = self._ground_truth_info()
         reward, terms, reached = self.reward_fn(
-            self.world.robot_pose, collided, info["ego_violation"], info["max_p_ttc"] > SOCIAL_P_TTC
+            world.robot_pose, collided, info["ego_violation"], info["max_p_ttc"] > SOCIAL_P_TTC
         )
         terminated = collided or reached
         truncated = not terminated and self.steps >= self.max_steps
         if collided:
             self.outcome = Outcome.COLLISION
+            info["contact_index"] = world.contact_index
+            info["collision_robot_at_fault"] = world.robot_at_fault
         elif reached:
             self.outcome = Outcome.SUCCESS
         elif truncated:
             self.outcome = Outcome.TIMEOUT
-        if collided:
-            info["contact_index"] = self.world.contact_index
-            info["collision_robot_at_fault"] = self.world.robot_at_fault
         info["reward_terms"] = terms
         info["outcome"] = self.outcome.value
-        info["distance_to_goal_m"] = self.reward_fn.distance_to_goal(self.world.robot_pose)
+        info["distance_to_goal_m"] = self.reward_fn.distance_to_goal(world.robot_pose)
         return obs, float(reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
@@ -277,26 +305,19 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _ground_truth_info(self) -> dict[str, Any]:
         w = self.world
-        lc = self.lidar_cfg
-        th = w.robot_pose.theta
-        clearance, max_p_ttc = ground_truth_risk(
-            w.robot_pose.x,
-            w.robot_pose.y,
-            w.robot_v * math.cos(th),
-            w.robot_v * math.sin(th),
+        pose = w.robot_pose
+        clearance, max_p_ttc, ped = _ground_truth_kernel(
+            pose.x,
+            pose.y,
+            pose.theta,
+            w.robot_v,
             w.obstacle_positions,
             w.obstacle_velocities,
             w.obstacle_radii,
-            self.robot_cfg.radius_m,
-            self.robot_cfg.dt_s,
-        )
-        ped = pedestrian_clearance(
-            w.robot_pose.x,
-            w.robot_pose.y,
-            w.obstacle_positions,
-            w.obstacle_radii,
             w.obstacle_active,
             w.obstacle_is_pedestrian,
+            self.robot_cfg.radius_m,
+            self.robot_cfg.dt_s,
         )
         return {
             "min_clearance_m": clearance,
@@ -304,8 +325,8 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "personal_space_violation": ped < PERSONAL_SPACE_M,
             "min_pedestrian_distance_m": ped - self.robot_cfg.radius_m,
             "max_p_ttc": max_p_ttc,
-            "obstacle_in_range": clearance < lc.range_max_m,
-            "robot_position": (w.robot_pose.x, w.robot_pose.y),
+            "obstacle_in_range": clearance < self.lidar_cfg.range_max_m,
+            "robot_position": (pose.x, pose.y),
             "v_mps": w.robot_v,
             "w_radps": w.robot_w,
             "time_s": w.time_s,

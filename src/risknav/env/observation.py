@@ -25,13 +25,14 @@ from numpy.typing import NDArray
 from risknav.config import LidarConfig, ObservationConfig, RobotConfig
 from risknav.risk.probability import cp_kernel
 from risknav.risk.topk import rank_kernel
-from risknav.types import EgoState, FloatArray, Scan, TrackSet
+from risknav.types import EgoState, FloatArray, Scan, TrackSet, fast_frozen_init
 
 SLOT_SIZE = 6
 SLOT_CLIP = 1.5
 
 
-@dataclass(frozen=True)
+@fast_frozen_init
+@dataclass(frozen=True, slots=True)
 class TopK:
     """Which tracks fill the K slots (indices into the ``TrackSet``) and their risk, for rendering."""
 
@@ -150,6 +151,14 @@ class ObservationBuilder:
         self._scales = np.array(
             [self.cfg.goal_distance_scale_m, self.robot.max_v_mps, self.robot.max_w_radps], dtype=np.float64
         )
+        # the kernel's scalar arguments, read once (the configurations are frozen)
+        self._kernel_consts = (
+            self.cfg.effective_alpha,
+            self.robot.dt_s,
+            self.cfg.k,
+            self.cfg.cp == "none",
+            self.cfg.obstacle_velocity_scale_mps,
+        )
 
     def _bounds(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         lo = np.empty(self.size, np.float32)
@@ -197,14 +206,14 @@ class ObservationBuilder:
     def build(
         self, scan: Scan, ego: EgoState, goal_world: FloatArray, tracks: TrackSet
     ) -> tuple[NDArray[np.float32], TopK]:
-        s = self.n_scan
         p = ego.pose
         lc = self.lidar
-        n = len(tracks)
+        n = tracks.radii_m.shape[0]
         if n > self._cp.shape[0]:
             self._cp = np.zeros(2 * n)
             self._idx = np.zeros(2 * n, np.int64)
         out = np.empty(self.size, np.float32)
+        alpha, dt, k, cp_none, vel_scale = self._kernel_consts
         # one compiled call for the scan part, CP, the ranking and the slots, writing into buffers: each
         # call into numba costs about a microsecond of argument checks and each array it returns another
         # two, more than the work itself at a few tracks (measured: benchmarks/bench_sim.py)
@@ -216,7 +225,7 @@ class ObservationBuilder:
             self._ranges(scan),
             lc.range_min_m,
             lc.range_max_m,
-            s,
+            self.n_scan,
             p.x,
             p.y,
             p.theta,
@@ -229,11 +238,11 @@ class ObservationBuilder:
             tracks.velocities_world,
             tracks.radii_m,
             ego.radius_m,
-            self.cfg.effective_alpha,
-            self.robot.dt_s,
-            self.cfg.k,
-            self.cfg.cp == "none",
-            self.cfg.obstacle_velocity_scale_mps,
+            alpha,
+            dt,
+            k,
+            cp_none,
+            vel_scale,
         )
         cp = self._cp[:n].copy()
         idx = self._idx[:m].copy()

@@ -61,8 +61,9 @@ class PaperReward:
     ) -> tuple[float, dict[str, float], bool]:
         """The step's reward, its named terms, and whether the goal was reached."""
         c = self.cfg
-        dist = self.distance_to_goal(pose)
-        herr = heading_error(pose, self.goal)
+        x, y, goal = pose.x, pose.y, self.goal
+        dist = math.hypot(goal[0] - x, goal[1] - y)
+        herr = heading_error(pose, goal)
         reached = dist <= c.goal_radius_m and not collided
         terms = {
             "step": c.step,
@@ -78,7 +79,7 @@ class PaperReward:
         if (
             not reached
             and not collided
-            and math.hypot(self.waypoint[0] - pose.x, self.waypoint[1] - pose.y) <= c.waypoint_radius_m
+            and math.hypot(self.waypoint[0] - x, self.waypoint[1] - y) <= c.waypoint_radius_m
         ):
             terms["waypoint"] = c.waypoint
             self.waypoints_reached += 1

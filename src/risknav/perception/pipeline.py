@@ -25,7 +25,7 @@ class LidarPerception:
         self._params = kernel_params(self.config)
         self._buffers = SegmentBuffers()
         self._counts: tuple[int, int] | None = None
-        self._n_beams = 0
+        self._ranges: object = None  # the last scan's ranges, for the beam count of last_detections
 
     @property
     def dt_s(self) -> float:
@@ -36,14 +36,15 @@ class LidarPerception:
     def last_detections(self) -> Detections:
         """The detections (robot frame) of the last scan, with per-beam labels and wall lines."""
         if self._counts is None:
-            return Detections.empty(self._n_beams)
+            shape = getattr(self._ranges, "shape", (0,))
+            return Detections.empty(int(shape[0]) if len(shape) == 1 else 0)
         return self._buffers.detections(*self._counts)
 
     def reset(self) -> None:
         """Drop all tracks (a new episode)."""
         self.tracker.reset()
         self._counts = None
-        self._n_beams = 0
+        self._ranges = None
 
     def update(self, scan: Scan, ego: EgoState) -> TrackSet:
         """Process one scan taken at the robot's pose ``ego.pose``; return the confirmed tracks (world).
@@ -52,14 +53,13 @@ class LidarPerception:
         measurement (the tracks are only predicted), so bad odometry neither crashes nor corrupts tracks.
         """
         self._counts = counts = segment_into(scan, self._params, self._buffers)
-        shape = getattr(scan.ranges_m, "shape", (0,))
-        self._n_beams = int(shape[0]) if len(shape) == 1 else 0
+        self._ranges = scan.ranges_m
         try:
             pose = ego.pose
             x, y, theta = float(pose.x), float(pose.y), float(pose.theta)
         except (AttributeError, TypeError, ValueError):
             x = y = theta = math.nan
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+        if not math.isfinite(x + y + theta):  # a NaN or an inf in any of them (or a pose beyond 1e308 m)
             self.tracker.predict()
             return self.tracker.track_set()
         k = counts[0] if counts is not None else 0

@@ -35,6 +35,7 @@ from risknav.perception.fitting import rescaled_radius_variance
 from risknav.types import FloatArray, TrackSet
 
 _NO_PAIRS = np.zeros(0, dtype=np.intp)
+_NO_PAIRS_NB = _NO_PAIRS  # a global array: numba freezes it into the compiled code as a constant
 _EMPTY = TrackSet.empty()
 _FAR = 1e9  # cost of a gated-out pair: never kept, only there to keep the assignment problem feasible
 
@@ -225,24 +226,33 @@ class MultiObstacleTracker:
         ``measurement_std_m**2 + (fit_gain * fit_rms)**2 / n_points``. Returns :meth:`track_set`.
         """
         self._reserve(k)
-        floor = self.config.measurement_std_m
-        conflict = _prepare_robot_frame(
+        # one compiled call: the detections into the world frame, gating, and (when no two detections
+        # compete for a track, the usual case) the Kalman update and the export
+        conflict, n, next_id, m = _step_robot_frame(
             det,
             k,
             x,
             y,
             theta,
-            floor,
+            self.config.measurement_std_m,
             fit_gain,
             self._z,
             self._zr,
             self._var,
             self._state,
+            self._meta,
             self._n,
             self._params,
             self._cost,
+            self._ints,
+            self._next_id,
+            self._out_ids,
+            self._out_state,
         )
-        return self._associate(k, conflict, export=True)
+        if conflict:
+            return self._associate(k, True, export=True)
+        self._n, self._next_id = n, next_id
+        return self._reported(m)
 
     def _reserve(self, k: int) -> None:
         if self._n + k > self._state.shape[0]:
@@ -372,7 +382,7 @@ def _shifted(z: FloatArray, zr: FloatArray, j: int, radius: float) -> tuple[floa
 
 
 @njit(cache=True)
-def _prepare_robot_frame(
+def _step_robot_frame(
     det: FloatArray,
     k: int,
     x: float,
@@ -384,12 +394,19 @@ def _prepare_robot_frame(
     zr: FloatArray,
     var: FloatArray,
     state: FloatArray,
+    meta: NDArray[np.int64],
     n: int,
     params: FloatArray,
     cost: FloatArray,
-) -> bool:
+    ints: NDArray[np.int64],
+    next_id: int,
+    out_ids: NDArray[np.int64],
+    out_state: FloatArray,
+) -> tuple[bool, int, int, int]:
     """Robot-frame kernel rows to world-frame detections, their variances and radius records, then
-    :func:`_prepare`."""
+    :func:`_prepare`; then, unless detections compete for tracks (``conflict``: the caller solves the
+    assignment and calls :func:`_correct`), :func:`_correct` with the export. Returns ``conflict`` and,
+    without one, the new track count, the next id and the reported count."""
     c = math.cos(theta)
     s = math.sin(theta)
     for j in range(k):
@@ -402,7 +419,29 @@ def _prepare_robot_frame(
         zr[j, _GX] = c * det[j, 9] - s * det[j, 10]
         zr[j, _GY] = s * det[j, 9] + c * det[j, 10]
         zr[j, _RC] = det[j, 11]
-    return _prepare(state, n, z, zr, k, params, cost)
+    conflict = _prepare(state, n, z, zr, k, params, cost)
+    if conflict:
+        return True, n, next_id, 0
+    n, next_id, m = _correct(
+        state,
+        meta,
+        n,
+        z,
+        zr,
+        var,
+        k,
+        _NO_PAIRS_NB,
+        _NO_PAIRS_NB,
+        False,
+        cost,
+        params,
+        ints,
+        next_id,
+        out_ids,
+        out_state,
+        True,
+    )
+    return False, n, next_id, m
 
 
 @njit(cache=True)

@@ -235,10 +235,11 @@ class World:
         self.robot_v, self.robot_w = v_mps, w_radps
         self.time_s += cfg.dt_s
         self._circles[:, :2] = pos
-        self.contact_index = int(contact)
+        self.contact_index = contact
         if contact != -1:
-            self.robot_at_fault = self._robot_at_fault(int(contact))
-        return contact != -1
+            self.robot_at_fault = self._robot_at_fault(contact)
+            return True
+        return False
 
     def _robot_at_fault(self, j: int) -> bool:
         """SPEC 8: the robot is at fault when its speed toward the obstacle (along the line of centres)

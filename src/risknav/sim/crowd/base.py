@@ -55,6 +55,11 @@ class CrowdModel:
 
     def __init__(self, indices: IntArray) -> None:
         self.indices = np.asarray(indices, dtype=np.int64)
+        idx = self.indices
+        # the same rows as a slice when they are consecutive (a slice assignment costs a quarter of a
+        # fancy-indexed one, and each model writes its rows every period)
+        contiguous = idx.size > 0 and bool(np.all(np.diff(idx) == 1))
+        self.rows: slice | IntArray = slice(int(idx[0]), int(idx[-1]) + 1) if contiguous else idx
 
     def reset(self, state: CrowdState, rng: np.random.Generator, velocities: FloatArray) -> None:
         """Start of an episode (``state.positions`` are the spawned ones; a model may move its own).

@@ -70,4 +70,4 @@ class ScriptedModel(CrowdModel):
         velocities[self.indices] = self.crowd.reset(rng)
 
     def update(self, state: CrowdState, rng: np.random.Generator, desired: FloatArray) -> None:
-        desired[self.indices] = self.crowd.update(state.time_s, rng)
+        desired[self.rows] = self.crowd.update(state.time_s, rng)
