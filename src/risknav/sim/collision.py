@@ -77,6 +77,22 @@ def disc_segment_distance(px: float, py: float, segments: FloatArray) -> float:
 
 
 @numba.njit(cache=True)
+def wall_frames(segments: FloatArray) -> FloatArray:
+    """Each segment's unit direction and length ``(M, 3)`` (``0, 0, 0`` for a degenerate one): what
+    :func:`slide_off_walls` needs of a wall, computed once for many discs and sub-steps."""
+    out = np.zeros((segments.shape[0], 3))
+    for j in range(segments.shape[0]):
+        ex = segments[j, 2] - segments[j, 0]
+        ey = segments[j, 3] - segments[j, 1]
+        length = math.sqrt(ex * ex + ey * ey)
+        if length > 0.0:
+            out[j, 0] = ex / length
+            out[j, 1] = ey / length
+            out[j, 2] = length
+    return out
+
+
+@numba.njit(cache=True)
 def slide_off_walls(
     previous: FloatArray,
     positions: FloatArray,
@@ -90,15 +106,27 @@ def slide_off_walls(
     it, however fast) is put back on the side it came from, touching the wall, and loses the velocity
     component into the wall. Near a segment's end the end point acts as a round corner.
     """
+    _slide(previous, positions, velocities, radii, segments, wall_frames(segments))
+
+
+@numba.njit(cache=True)
+def _slide(
+    previous: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    segments: FloatArray,
+    frames: FloatArray,
+) -> None:
+    """:func:`slide_off_walls` with the walls' :func:`wall_frames` given."""
     for i in range(positions.shape[0]):
         r = radii[i]
         for j in range(segments.shape[0]):
-            ax, ay = segments[j, 0], segments[j, 1]
-            ex, ey = segments[j, 2] - ax, segments[j, 3] - ay
-            length = math.sqrt(ex * ex + ey * ey)
+            length = frames[j, 2]
             if length <= 0.0:
                 continue
-            tx, ty = ex / length, ey / length
+            ax, ay = segments[j, 0], segments[j, 1]
+            tx, ty = frames[j, 0], frames[j, 1]
             nx, ny = -ty, tx
             px, py = positions[i, 0] - ax, positions[i, 1] - ay
             side0 = (previous[i, 0] - ax) * nx + (previous[i, 1] - ay) * ny
@@ -157,13 +185,19 @@ def advance(
     Returns the new robot pose, the first contact (``-1`` none, ``-2`` a wall, else the obstacle's index),
     and the obstacles' new positions and velocities.
     """
+    n = positions.shape[0]
     pos = positions.copy()
+    new_pos = np.empty_like(pos)
     vel = desired.copy()
+    frames = wall_frames(walls)
     contact = -1
     for _ in range(substeps):
-        vel[:, :] = desired
-        new_pos = pos + vel * h
-        slide_off_walls(pos, new_pos, vel, radii, walls)
+        for i in range(n):  # elementwise, as ``pos + desired * h`` (the same operations, no temporaries)
+            vel[i, 0] = desired[i, 0]
+            vel[i, 1] = desired[i, 1]
+            new_pos[i, 0] = pos[i, 0] + vel[i, 0] * h
+            new_pos[i, 1] = pos[i, 1] + vel[i, 1] * h
+        _slide(pos, new_pos, vel, radii, walls, frames)
         if abs(w) < 1e-9:
             nx = x + v * h * math.cos(th)
             ny = y + v * h * math.sin(th)
@@ -178,6 +212,6 @@ def advance(
             if contact == -1 and disc_segment_distance(nx, ny, walls) < robot_radius:
                 contact = -2
         x, y, th = nx, ny, nth
-        pos = new_pos
+        pos, new_pos = new_pos, pos
     th = (th + math.pi) % (2.0 * math.pi) - math.pi
     return x, y, th, contact, pos, vel
