@@ -117,9 +117,13 @@ class Perception(Protocol):
 def command_from_action(action: NDArray[np.float32], robot: RobotConfig) -> tuple[float, float]:
     """Map a normalised action in ``[-1, 1]^2`` to ``(v_mps, w_radps)``, shared by the env and the ROS
     node so both send the same command; NaN or a wrong shape is a ``ValueError``."""
-    if np.shape(action) != (2,):
-        raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
-    a0, a1 = float(action[0]), float(action[1])
+    if type(action) is np.ndarray and action.shape == (2,):
+        a0, a1 = action.tolist()  # one call for both (float64 exactly as float() gives each)
+        a0, a1 = float(a0), float(a1)
+    else:
+        if np.shape(action) != (2,):
+            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        a0, a1 = float(action[0]), float(action[1])
     if not (math.isfinite(a0) and math.isfinite(a1)):
         raise ValueError(f"action contains NaN or inf: [{a0}, {a1}]")
     a0, a1 = min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1))
