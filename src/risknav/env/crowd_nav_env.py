@@ -51,6 +51,7 @@ EGO_RADIUS_FACTOR = 0.787
 SOCIAL_P_TTC = 0.4
 PERSONAL_SPACE_M = 0.3
 """SPEC 8 personal-space radius, measured from the robot centre to a pedestrian's surface."""
+_OUTCOME_VALUE = {o: o.value for o in Outcome}  # an enum's .value is a descriptor call, this a lookup
 
 
 @numba.njit(cache=True)
@@ -205,7 +206,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.outcome = Outcome.RUNNING
         obs = self._observe()
         info = self._ground_truth_info()
-        info["outcome"] = self.outcome.value
+        info["outcome"] = _OUTCOME_VALUE[self.outcome]
         info["goal_position"] = (float(self.world.goal[0]), float(self.world.goal[1]))
         if self.mix is not None:
             info["scenario"] = self.scenario.name
@@ -253,7 +254,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         elif truncated:
             self.outcome = Outcome.TIMEOUT
         info["reward_terms"] = terms
-        info["outcome"] = self.outcome.value
+        info["outcome"] = _OUTCOME_VALUE[self.outcome]
         info["distance_to_goal_m"] = self.reward_fn.distance_to_goal(world.robot_pose)
         return obs, float(reward), terminated, truncated, info
 
@@ -330,5 +331,5 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "v_mps": w.robot_v,
             "w_radps": w.robot_w,
             "time_s": w.time_s,
-            "n_tracks": len(self.last_tracks),
+            "n_tracks": self.last_tracks.ids.shape[0],
         }

@@ -61,9 +61,11 @@ class PaperReward:
     ) -> tuple[float, dict[str, float], bool]:
         """The step's reward, its named terms, and whether the goal was reached."""
         c = self.cfg
-        x, y, goal = pose.x, pose.y, self.goal
-        dist = math.hypot(goal[0] - x, goal[1] - y)
-        herr = heading_error(pose, goal)
+        x, y = pose.x, pose.y
+        gx, gy = self.goal.tolist()
+        dist = math.hypot(gx - x, gy - y)
+        bearing = math.atan2(gy - y, gx - x) - pose.theta  # heading_error, on plain floats
+        herr = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
         reached = dist <= c.goal_radius_m and not collided
         terms = {
             "step": c.step,

@@ -37,6 +37,8 @@ class World:
             np.vstack([arena_segments(scenario.arena_width_m, scenario.arena_height_m), extra])
         )
         self.beam_angles = beam_angles(self.lidar_cfg.n_beams)
+        self._angle_increment = 2 * math.pi / self.lidar_cfg.n_beams
+        self._noisy = self.lidar_cfg.noise_std_m > 0 or self.lidar_cfg.dropout > 0
         self.time_s = 0.0
         self.robot_pose = Pose2D(0.0, 0.0, 0.0)
         self.robot_v = 0.0
@@ -285,12 +287,12 @@ class World:
         lc = self.lidar_cfg
         p = self.robot_pose
         ranges = cast_rays(p.x, p.y, p.theta, self.beam_angles, self.walls, self._circles, lc.range_max_m)
-        if lc.noise_std_m > 0 or lc.dropout > 0:
+        if self._noisy:
             ranges = apply_noise(ranges, self._rng, lc.noise_std_m, lc.dropout, lc.range_max_m)
         return Scan(
             ranges_m=ranges,
             angle_min_rad=0.0,
-            angle_increment_rad=2 * math.pi / lc.n_beams,
+            angle_increment_rad=self._angle_increment,
             range_min_m=lc.range_min_m,
             range_max_m=lc.range_max_m,
             stamp_s=self.time_s,
