@@ -15,7 +15,8 @@ from gymnasium.utils.env_checker import check_env
 import risknav  # noqa: F401  (registers the ids)
 from risknav.config import ConfigError
 from risknav.env import ENV_ID, CrowdNavEnv
-from risknav.env.crowd_nav_env import PERSONAL_SPACE_M, pedestrian_clearance
+from risknav.env.crowd_nav_env import PERSONAL_SPACE_M, _ground_truth_kernel, pedestrian_clearance
+from risknav.risk.probability import ground_truth_risk
 from risknav.sim.scenario import ObstacleSpec, Scenario
 from risknav.sim.scenarios import registered_names
 
@@ -394,3 +395,20 @@ def test_sync_vector_env_steps() -> None:
         assert rewards.shape == (2,) and terms.shape == (2,) and truncs.shape == (2,)
         assert np.all(np.isfinite(obs))
     envs.close()
+
+
+def test_ground_truth_kernel_is_its_two_parts() -> None:
+    """The step's one ground-truth call gives exactly what the two functions it fuses give."""
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 7, 25):
+        pos = rng.uniform(-2, 2, (n, 2))
+        vel = rng.uniform(-0.3, 0.3, (n, 2))
+        radii = rng.uniform(0.03, 0.25, n)
+        active = rng.random(n) < 0.8
+        ped = rng.random(n) < 0.6
+        x, y, th, v = *rng.uniform(-1, 1, 2), float(rng.uniform(-3, 3)), float(rng.uniform(0, 0.22))
+        got = _ground_truth_kernel(x, y, th, v, pos, vel, radii, active, ped, 0.105, 0.15)
+        clearance, p_ttc = ground_truth_risk(
+            x, y, v * math.cos(th), v * math.sin(th), pos, vel, radii, 0.105, 0.15
+        )
+        assert got == (clearance, p_ttc, pedestrian_clearance(x, y, pos, radii, active, ped))
