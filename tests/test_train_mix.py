@@ -142,7 +142,7 @@ def test_mixed_training_is_bit_identical_for_a_seed(tmp_path: Path) -> None:
 def test_old_configs_keep_their_behaviour() -> None:
     for path in sorted(CONFIGS.glob("*.toml")):
         cfg = load_train_config(path)
-        if path.stem.startswith("crowd"):  # the recipes trained across crowds (crowd, crowd-v2, crowd-v3)
+        if path.stem.startswith("crowd"):  # the recipes trained across crowds (crowd, crowd-v2 to v4)
             continue
         assert not cfg.mixed and cfg.validation_names is None and cfg.run_label == cfg.scenario
         env = make_env(cfg)
