@@ -20,7 +20,11 @@ REWARD_PRESETS: dict[str, RewardConfig] = {
 
 def heading_error(pose: Pose2D, target: FloatArray) -> float:
     """Absolute bearing of ``target`` in the robot frame (rad, in [0, pi])."""
-    bearing = math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.theta
+    return _heading_error(pose.x, pose.y, pose.theta, float(target[0]), float(target[1]))
+
+
+def _heading_error(x: float, y: float, theta: float, tx: float, ty: float) -> float:
+    bearing = math.atan2(ty - y, tx - x) - theta
     return abs((bearing + math.pi) % (2 * math.pi) - math.pi)
 
 
@@ -64,8 +68,7 @@ class PaperReward:
         x, y = pose.x, pose.y
         gx, gy = self.goal.tolist()
         dist = math.hypot(gx - x, gy - y)
-        bearing = math.atan2(gy - y, gx - x) - pose.theta  # heading_error, on plain floats
-        herr = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
+        herr = _heading_error(x, y, pose.theta, gx, gy)
         reached = dist <= c.goal_radius_m and not collided
         terms = {
             "step": c.step,

@@ -35,7 +35,6 @@ from risknav.perception.fitting import rescaled_radius_variance
 from risknav.types import FloatArray, TrackSet
 
 _NO_PAIRS = np.zeros(0, dtype=np.intp)
-_NO_PAIRS_NB = _NO_PAIRS  # a global array: numba freezes it into the compiled code as a constant
 _EMPTY = TrackSet.empty()
 _FAR = 1e9  # cost of a gated-out pair: never kept, only there to keep the assignment problem feasible
 
@@ -430,8 +429,8 @@ def _step_robot_frame(
         zr,
         var,
         k,
-        _NO_PAIRS_NB,
-        _NO_PAIRS_NB,
+        _NO_PAIRS,  # a global array: numba compiles it in as a constant
+        _NO_PAIRS,
         False,
         cost,
         params,

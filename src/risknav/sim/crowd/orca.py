@@ -663,9 +663,6 @@ class OrcaCrowd(CrowdModel):
             ]
         )
         self._robot = np.zeros(5)
-        first = int(self.indices[0]) if n else 0
-        contiguous = n > 0 and np.array_equal(self.indices, np.arange(first, first + n))
-        self._rows: slice | None = slice(first, first + n) if contiguous else None
 
     def reset(self, state: CrowdState, rng: np.random.Generator, velocities: FloatArray) -> None:
         pos = state.positions[self.indices]
@@ -707,7 +704,7 @@ class OrcaCrowd(CrowdModel):
         ):
             return
         # a contiguous block of rows is read (and respawns written) through a view: no copies
-        pos = state.positions[self._rows] if self._rows is not None else state.positions[idx]
+        pos = state.positions[self.rows]
         vel = self._respawn(state, pos)
         preferred = plan.preferred_velocity(pos, self.speed, state.dt_s)
         orca_velocities(
