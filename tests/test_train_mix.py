@@ -139,6 +139,92 @@ def test_mixed_training_is_bit_identical_for_a_seed(tmp_path: Path) -> None:
     )
 
 
+def test_set_mix_weights_changes_what_resets_draw() -> None:
+    env = _mix_env(time_limit_s=None)
+    env.set_mix_weights((0.0, 1.0, 0.0))
+    names = {env.reset(seed=s)[1]["scenario"] for s in range(8)}
+    assert names == {"empty"}
+    with pytest.raises(ConfigError, match="2 weights for a mix of 3"):
+        env.set_mix_weights((1.0, 1.0))
+    with pytest.raises(ValueError, match="not a mix"):
+        CrowdNavEnv(scenario="train", perception="oracle").set_mix_weights((1.0,))
+
+
+def test_curriculum_config_is_checked() -> None:
+    cfg = TrainConfig(**{**TINY_MIX, "curriculum_steps": (300,), "curriculum_weights": ([0, 1, 0],)})
+    assert cfg.curriculum_weights == ((0.0, 1.0, 0.0),)
+    assert cfg.weights_at(0) == (0.5, 0.25, 0.25) and cfg.weights_at(299) == (0.5, 0.25, 0.25)
+    assert cfg.weights_at(300) == (0.0, 1.0, 0.0) and cfg.weights_at(10**6) == (0.0, 1.0, 0.0)
+    bad: list[tuple[dict[str, Any], str]] = [
+        ({"curriculum_steps": (300,), "curriculum_weights": ()}, "1 curriculum_steps for 0"),
+        ({"curriculum_steps": (300, 200), "curriculum_weights": ([1, 1, 1], [1, 1, 1])}, "increasing"),
+        ({"curriculum_steps": (0,), "curriculum_weights": ([1, 1, 1],)}, "positive"),
+        ({"curriculum_steps": (300,), "curriculum_weights": ([1, 1],)}, "one weight per scenario"),
+        ({"curriculum_steps": (300,), "curriculum_weights": ([0, 0, 0],)}, "positive sum"),
+        ({"curriculum_steps": (300,), "curriculum_weights": ([1, -1, 1],)}, "positive sum"),
+    ]
+    for extra, message in bad:
+        with pytest.raises(ValueError, match=message):
+            TrainConfig(**{**TINY_MIX, **extra})
+    with pytest.raises(ValueError, match="needs a scenarios list"):
+        TrainConfig(curriculum_steps=(10,), curriculum_weights=((1.0,),))
+    with pytest.raises(ConfigError, match="curriculum_steps must be integers"):
+        load_train_config(None, {**TINY_MIX, "curriculum_steps": [1.5], "curriculum_weights": [[1, 1, 1]]})
+
+
+def test_curriculum_training_switches_phase_and_is_deterministic(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # two short (2 s) training scenarios, so that episodes end on both sides of the phase change
+    files = []
+    for name, base in (("short-a", "empty"), ("short-b", "train")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(scenario_to_toml(replace(get_scenario(base), name=name, time_limit_s=2.0)))
+        files.append(str(path))
+    events: list[tuple[str, int, str]] = []
+    set_weights, reset = CrowdNavEnv.set_mix_weights, CrowdNavEnv.reset
+
+    def recording_set(self: CrowdNavEnv, weights: Any) -> None:
+        events.append(("switch", id(self), str(tuple(weights))))
+        set_weights(self, weights)
+
+    def recording_reset(self: CrowdNavEnv, **kwargs: Any) -> Any:
+        out = reset(self, **kwargs)
+        if self.mix is not None and len(self.mix.entries) == 2:
+            events.append(("reset", id(self), out[1]["scenario"]))
+        return out
+
+    monkeypatch.setattr(CrowdNavEnv, "set_mix_weights", recording_set)
+    monkeypatch.setattr(CrowdNavEnv, "reset", recording_reset)
+    cfg = TrainConfig(
+        **{
+            **TINY_MIX,
+            "scenarios": tuple(files),
+            "scenario_weights": (1.0, 0.0),
+            "validation": ("empty",),
+            "curriculum_steps": (300,),
+            "curriculum_weights": ((0.0, 1.0),),
+        }
+    )
+    a = train(cfg, runs_dir=tmp_path / "a")
+    switches = [e for e in events if e[0] == "switch"]
+    assert [e[2] for e in switches] == [str((0.0, 1.0))] * cfg.n_envs  # once per env, at the change
+    for _, env_id, _ in switches:
+        drawn = [e[0] if e[0] == "switch" else e[2] for e in events if e[1] == env_id]
+        cut = drawn.index("switch")
+        assert set(drawn[:cut]) == {"short-a"} and set(drawn[cut + 1 :]) == {"short-b"}, drawn
+    b = train(cfg, runs_dir=tmp_path / "b")
+    plain = train(replace(cfg, curriculum_steps=(), curriculum_weights=()), runs_dir=tmp_path / "c")
+    for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
+        np.testing.assert_array_equal(wa, wb)
+    assert any(
+        not np.array_equal(x, y)
+        for x, y in zip(_weights(a / "final.npz"), _weights(plain / "final.npz"), strict=True)
+    )
+    meta = json.loads((a / "run.json").read_text())["config"]
+    assert meta["curriculum_steps"] == [300] and meta["curriculum_weights"] == [[0.0, 1.0]]
+
+
 def test_old_configs_keep_their_behaviour() -> None:
     for path in sorted(CONFIGS.glob("*.toml")):
         cfg = load_train_config(path)

@@ -48,6 +48,10 @@ class TrainConfig:
     """Training across crowds: the sources each episode is drawn from (empty: ``scenario`` alone)."""
     scenario_weights: tuple[float, ...] = ()
     """Relative weight of each of ``scenarios`` (empty: equal)."""
+    curriculum_steps: tuple[int, ...] = ()
+    """A curriculum: from ``curriculum_steps[i]`` environment steps on, episodes are drawn with
+    ``curriculum_weights[i]`` (over ``scenarios``) instead of ``scenario_weights``; strictly increasing."""
+    curriculum_weights: tuple[tuple[float, ...], ...] = ()
     generator: GeneratorParams = GeneratorParams()
     """Base settings of the generated rooms (the ``[generator]`` table); presets override some."""
     validation: tuple[str, ...] = ()
@@ -102,6 +106,7 @@ class TrainConfig:
             self.scenario_weights and sum(self.scenario_weights) <= 0
         ):
             raise ValueError("scenario_weights must be >= 0 with a positive sum")
+        self._check_curriculum()
         if not all(isinstance(n, str) and n for n in (*self.scenarios, *self.validation)):
             raise ValueError("scenarios and validation must be lists of names")
         if not 1 <= self.validation_rooms <= 1000:
@@ -112,6 +117,39 @@ class TrainConfig:
             raise ValueError(f"perception must be one of {sorted(PERCEPTIONS)}, got {self.perception!r}")
         if self.reward not in REWARD_PRESETS:
             raise ValueError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {self.reward!r}")
+
+    def _check_curriculum(self) -> None:
+        steps, phases = self.curriculum_steps, self.curriculum_weights
+        if not steps and not phases:
+            return
+        if not self.scenarios:
+            raise ValueError("a curriculum needs a scenarios list to re-weight")
+        if len(steps) != len(phases):
+            raise ValueError(f"{len(steps)} curriculum_steps for {len(phases)} curriculum_weights")
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in steps):
+            raise ValueError(f"curriculum_steps must be integers, got {list(steps)}")
+        if any(n <= 0 for n in steps) or any(b <= a for a, b in zip(steps, steps[1:], strict=False)):
+            raise ValueError(f"curriculum_steps must be positive and strictly increasing, got {list(steps)}")
+        normal: list[tuple[float, ...]] = []
+        for i, phase in enumerate(phases):
+            if not isinstance(phase, list | tuple) or len(phase) != len(self.scenarios):
+                raise ValueError(f"curriculum_weights[{i}] must list one weight per scenario")
+            if not all(isinstance(w, int | float) and not isinstance(w, bool) for w in phase):
+                raise ValueError(f"curriculum_weights[{i}] must be numbers")
+            w = tuple(float(x) for x in phase)
+            if any(x < 0 or x != x for x in w) or sum(w) <= 0:
+                raise ValueError(f"curriculum_weights[{i}] must be >= 0 with a positive sum")
+            normal.append(w)
+        object.__setattr__(self, "curriculum_steps", tuple(steps))
+        object.__setattr__(self, "curriculum_weights", tuple(normal))
+
+    def weights_at(self, timesteps: int) -> tuple[float, ...]:
+        """The scenario weights in force after ``timesteps`` environment steps (the curriculum's phase)."""
+        weights = self.scenario_weights or tuple(1.0 for _ in self.scenarios)
+        for start, phase in zip(self.curriculum_steps, self.curriculum_weights, strict=True):
+            if timesteps >= start:
+                weights = phase
+        return weights
 
     @property
     def mixed(self) -> bool:
@@ -282,6 +320,7 @@ def _callback_class() -> type:
             self.best = -1.0
             self.bar: Any = None
             self.outcomes: list[str] = []
+            self.weights: tuple[float, ...] | None = None  # the curriculum phase the envs draw with
 
         def _on_training_start(self) -> None:
             from tqdm import tqdm
@@ -301,12 +340,26 @@ def _callback_class() -> type:
                 file=sys.stderr,
                 mininterval=2.0,
             )
+            if self.cfg.curriculum_steps:
+                self.weights = self.cfg.weights_at(0)
+                self._follow_curriculum()  # a resumed run picks up its phase
+
+        def _follow_curriculum(self) -> None:
+            """Switch every env to the curriculum phase of the current step count (effective at each
+            env's next reset), once per phase change."""
+            weights = self.cfg.weights_at(self.num_timesteps)
+            if weights != self.weights:
+                self.weights = weights
+                self.training_env.env_method("set_mix_weights", weights)
+                self.bar.write(f"[{self.num_timesteps} steps] curriculum: scenario weights {list(weights)}")
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
                 if info.get("outcome") in ("success", "collision", "timeout"):
                     self.outcomes.append(info["outcome"])
             self.bar.update(self.model.n_envs)
+            if self.weights is not None:
+                self._follow_curriculum()
             if self.num_timesteps >= self.next_eval:
                 self.next_eval += self.cfg.eval_every_steps
                 self._evaluate()

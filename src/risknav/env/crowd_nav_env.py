@@ -28,7 +28,7 @@ row) and ``collision_robot_at_fault`` (SPEC 8 attribution; a wall hit is always 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -289,6 +289,13 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.world, self.lidar_cfg.range_max_m, self.robot_cfg.dt_s
         )
         self.max_steps = scenario.max_steps(self.robot_cfg.dt_s)
+
+    def set_mix_weights(self, weights: Sequence[float]) -> None:
+        """Re-weight the scenario mix from the next ``reset`` on (a training curriculum's next phase);
+        an env built on one scenario has no mix and refuses."""
+        if self.mix is None:
+            raise ValueError("this env trains on one scenario, not a mix: it has no weights to set")
+        self.mix = self.mix.reweighted(weights)
 
     def action_to_command(self, action: NDArray[np.float32]) -> tuple[float, float]:
         """Map a normalised action to ``(v, w)``; NaN or a wrong shape is a ``ValueError``."""

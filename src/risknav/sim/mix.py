@@ -96,6 +96,13 @@ class ScenarioMix:
         total = sum(e.weight for e in self.entries)
         return tuple(e.weight / total for e in self.entries)
 
+    def reweighted(self, weights: Sequence[float]) -> ScenarioMix:
+        """The same sources with new weights (a curriculum's next phase); one weight per entry."""
+        if len(weights) != len(self.entries):
+            raise ConfigError(f"{len(weights)} weights for a mix of {len(self.entries)} sources")
+        pairs = zip(self.entries, weights, strict=True)
+        return ScenarioMix(tuple(replace(e, weight=float(w)) for e, w in pairs))
+
     def draw(self, rng: np.random.Generator) -> Scenario:
         """One episode's scenario: an entry by weight (one uniform draw), then, for a generated entry, a
         room seed (one integer draw)."""
