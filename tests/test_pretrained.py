@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
+from pathlib import Path
 
 import pytest
 
 from risknav.agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
+from risknav.agents.train import TrainConfig, config_dict, load_train_config
 
 
 def test_the_crowd_policy_and_the_papers_are_shipped() -> None:
@@ -30,3 +33,29 @@ def test_provenance_names_command_commit_and_config(name: str) -> None:
     )
     assert prov["selection"]["selected"].startswith("policy_")
     assert (PRETRAINED_DIR / f"{name}_validation.csv").is_file()
+
+
+def _agrees(recorded: dict[str, object], current: dict[str, object], default: dict[str, object]) -> list[str]:
+    """Keys where the config file, loaded today, differs from what the run recorded; a key the record
+    lacks (a field added after the run) must be at its default in the file."""
+    bad = []
+    for key, value in current.items():
+        if key not in recorded:
+            if value != default[key]:
+                bad.append(key)
+        elif isinstance(value, dict):
+            bad += [f"{key}.{k}" for k in _agrees(recorded[key], value, default[key])]  # type: ignore[arg-type]
+        elif value != recorded[key]:
+            bad.append(key)
+    return bad + [key for key in recorded if key not in current]
+
+
+@pytest.mark.parametrize("name", pretrained_names())
+def test_the_recorded_command_rebuilds_the_recorded_config(name: str) -> None:
+    """Running the shipped command again trains the config the policy was trained with."""
+    prov = json.loads((PRETRAINED_DIR / f"{name}.json").read_text())
+    args = shlex.split(prov["command"])
+    overrides = {"seed": int(args[args.index("--seed") + 1])} if "--seed" in args else None
+    path = Path(__file__).resolve().parents[1] / args[args.index("--config") + 1]
+    current = config_dict(load_train_config(path, overrides))
+    assert _agrees(prov["config"], current, config_dict(TrainConfig())) == []
