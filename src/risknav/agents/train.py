@@ -39,6 +39,12 @@ DEFAULT_VALIDATION = ("generated", "train")
 """The validation set of a run across crowds unless ``validation`` says otherwise."""
 
 
+def _check_weights(weights: tuple[float, ...], what: str) -> None:
+    """Scenario weights: each >= 0 (NaN is not), with a positive sum."""
+    if not all(w >= 0 for w in weights) or sum(weights) <= 0:
+        raise ValueError(f"{what} must be >= 0 with a positive sum")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Every choice of a training run. The defaults are the shipped ``pretrained:k1`` recipe's base."""
@@ -102,10 +108,8 @@ class TrainConfig:
             raise ValueError(
                 f"{len(self.scenario_weights)} scenario_weights for {len(self.scenarios)} scenarios"
             )
-        if any(w < 0 for w in self.scenario_weights) or (
-            self.scenario_weights and sum(self.scenario_weights) <= 0
-        ):
-            raise ValueError("scenario_weights must be >= 0 with a positive sum")
+        if self.scenario_weights:
+            _check_weights(self.scenario_weights, "scenario_weights")
         self._check_curriculum()
         if not all(isinstance(n, str) and n for n in (*self.scenarios, *self.validation)):
             raise ValueError("scenarios and validation must be lists of names")
@@ -137,8 +141,7 @@ class TrainConfig:
             if not all(isinstance(w, int | float) and not isinstance(w, bool) for w in phase):
                 raise ValueError(f"curriculum_weights[{i}] must be numbers")
             w = tuple(float(x) for x in phase)
-            if any(x < 0 or x != x for x in w) or sum(w) <= 0:
-                raise ValueError(f"curriculum_weights[{i}] must be >= 0 with a positive sum")
+            _check_weights(w, f"curriculum_weights[{i}]")
             normal.append(w)
         object.__setattr__(self, "curriculum_steps", tuple(steps))
         object.__setattr__(self, "curriculum_weights", tuple(normal))
