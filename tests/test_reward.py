@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from risknav.config import RewardConfig
 from risknav.env.crowd_nav_env import CrowdNavEnv
-from risknav.env.reward import PaperReward
+from risknav.env.reward import REWARD_PRESETS, PaperReward
 from risknav.sim.scenario import ObstacleSpec, Scenario
 from risknav.types import Pose2D
 
@@ -234,4 +235,24 @@ def test_env_collision_on_a_waypoint_pays_no_bonus() -> None:
     pose = env.world.robot_pose
     assert math.hypot(0.6 - pose.x, pose.y) <= 0.2  # on the waypoint
     assert info["reward_terms"]["waypoint"] == 0.0 and info["reward_terms"]["collision"] == -200.0
+    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+
+
+def test_cautious_preset_changes_the_collision_term_alone() -> None:
+    paper, cautious = REWARD_PRESETS["paper"], REWARD_PRESETS["cautious"]
+    assert cautious.collision == -1000.0
+    assert dataclasses.replace(cautious, collision=paper.collision) == paper
+    fwd = np.array([1.0, 0.0], dtype=np.float32)
+    env = CrowdNavEnv(
+        _open_scenario(obstacles=[ObstacleSpec(position=(0.4, 0.0), motion="static")]),
+        perception="oracle",
+        reward="cautious",
+    )
+    env.reset(seed=0)
+    for _ in range(20):
+        _, reward, term, _, info = env.step(fwd)
+        if term:
+            break
+    assert info["outcome"] == "collision"
+    assert info["reward_terms"]["collision"] == -1000.0
     assert reward == pytest.approx(sum(info["reward_terms"].values()))

@@ -172,6 +172,85 @@ def test_curriculum_config_is_checked() -> None:
         load_train_config(None, {**TINY_MIX, "curriculum_steps": [1.5], "curriculum_weights": [[1, 1, 1]]})
 
 
+def test_reward_curriculum_config_is_checked() -> None:
+    cfg = TrainConfig(**{**TINY_MIX, "curriculum_steps": (300,), "curriculum_rewards": ("cautious",)})
+    assert cfg.phase_at(299) == -1 and cfg.phase_at(300) == 0
+    assert cfg.reward_at(0) == "paper" and cfg.reward_at(299) == "paper" and cfg.reward_at(300) == "cautious"
+    assert cfg.weights_at(10**6) == (0.5, 0.25, 0.25)  # no weights in the curriculum: the mix's own
+    both = TrainConfig(
+        **{
+            **TINY_MIX,
+            "curriculum_steps": (300,),
+            "curriculum_weights": ([0, 1, 0],),
+            "curriculum_rewards": ["cautious"],
+        }
+    )
+    assert both.weights_at(300) == (0.0, 1.0, 0.0) and both.reward_at(300) == "cautious"
+    assert TrainConfig(curriculum_steps=(10,), curriculum_rewards=("cautious",)).reward_at(10) == "cautious"
+    for extra, message in (
+        ({"curriculum_steps": (300,), "curriculum_rewards": ()}, "1 curriculum_steps for 0"),
+        (
+            {"curriculum_steps": (300,), "curriculum_rewards": ("cautious", "paper")},
+            "1 curriculum_steps for 2",
+        ),
+        ({"curriculum_steps": (300,), "curriculum_rewards": ("careful",)}, "unknown reward 'careful'"),
+        ({"curriculum_steps": (300,), "curriculum_rewards": (1,)}, "unknown reward 1"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            TrainConfig(**{**TINY_MIX, **extra})
+    with pytest.raises(ConfigError, match="unknown reward 'careful'"):
+        load_train_config(None, {**TINY_MIX, "curriculum_steps": [300], "curriculum_rewards": ["careful"]})
+
+
+def test_reward_curriculum_switches_each_env_at_its_next_reset(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a 2 s scenario, so that episodes end on both sides of the change; each reset records its reward
+    path = tmp_path / "short.toml"
+    path.write_text(scenario_to_toml(replace(get_scenario("train"), name="short", time_limit_s=2.0)))
+    events: list[tuple[int, float]] = []
+    reset = CrowdNavEnv.reset
+
+    def recording_reset(self: CrowdNavEnv, **kwargs: Any) -> Any:
+        out = reset(self, **kwargs)
+        if self.mix is not None:
+            events.append((id(self), self.reward_fn.cfg.collision))
+        return out
+
+    monkeypatch.setattr(CrowdNavEnv, "reset", recording_reset)
+    cfg = TrainConfig(
+        **{
+            **TINY_MIX,
+            "scenarios": (str(path),),
+            "scenario_weights": (),
+            "validation": ("empty",),
+            "curriculum_steps": (300,),
+            "curriculum_rewards": ("cautious",),
+        }
+    )
+    a = train(cfg, runs_dir=tmp_path / "a")
+    envs = {e for e, _ in events}
+    assert len(envs) == cfg.n_envs
+    for env_id in envs:
+        seen = [c for e, c in events if e == env_id]
+        cut = seen.index(-1000.0)  # paper's -200 up to the change, the cautious -1000 from it on
+        assert set(seen[:cut]) == {-200.0} and set(seen[cut:]) == {-1000.0}, seen
+    b = train(cfg, runs_dir=tmp_path / "b")  # (a 2 s episode rarely collides: the weights need not differ)
+    for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
+        np.testing.assert_array_equal(wa, wb)
+    assert json.loads((a / "run.json").read_text())["config"]["curriculum_rewards"] == ["cautious"]
+
+
+def test_set_reward_refuses_an_unknown_preset() -> None:
+    env = CrowdNavEnv("empty", perception="oracle")
+    with pytest.raises(ConfigError, match="reward must be one of"):
+        env.set_reward("careful")
+    env.set_reward("cautious")
+    assert env.reward_fn.cfg.collision == -200.0  # not before the next reset
+    env.reset(seed=0)
+    assert env.reward_fn.cfg.collision == -1000.0
+
+
 def test_curriculum_training_switches_phase_and_is_deterministic(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

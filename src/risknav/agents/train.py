@@ -58,6 +58,9 @@ class TrainConfig:
     """A curriculum: from ``curriculum_steps[i]`` environment steps on, episodes are drawn with
     ``curriculum_weights[i]`` (over ``scenarios``) instead of ``scenario_weights``; strictly increasing."""
     curriculum_weights: tuple[tuple[float, ...], ...] = ()
+    curriculum_rewards: tuple[str, ...] = ()
+    """The reward preset in force from each of ``curriculum_steps`` on (empty: ``reward`` throughout);
+    either list of a curriculum may be empty, not both."""
     generator: GeneratorParams = GeneratorParams()
     """Base settings of the generated rooms (the ``[generator]`` table); presets override some."""
     validation: tuple[str, ...] = ()
@@ -123,12 +126,24 @@ class TrainConfig:
             raise ValueError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {self.reward!r}")
 
     def _check_curriculum(self) -> None:
-        steps, phases = self.curriculum_steps, self.curriculum_weights
-        if not steps and not phases:
+        steps, phases, rewards = self.curriculum_steps, self.curriculum_weights, self.curriculum_rewards
+        if not steps and not phases and not rewards:
             return
-        if not self.scenarios:
+        if not phases and not rewards:
+            raise ValueError(
+                f"{len(steps)} curriculum_steps for 0 curriculum_weights and 0 curriculum_rewards"
+            )
+        if rewards:
+            if len(steps) != len(rewards):
+                raise ValueError(f"{len(steps)} curriculum_steps for {len(rewards)} curriculum_rewards")
+            unknown = [r for r in rewards if not isinstance(r, str) or r not in REWARD_PRESETS]
+            if unknown:
+                known = ", ".join(sorted(REWARD_PRESETS))
+                raise ValueError(f"curriculum_rewards: unknown reward {unknown[0]!r} (known: {known})")
+            object.__setattr__(self, "curriculum_rewards", tuple(rewards))
+        if phases and not self.scenarios:
             raise ValueError("a curriculum needs a scenarios list to re-weight")
-        if len(steps) != len(phases):
+        if phases and len(steps) != len(phases):
             raise ValueError(f"{len(steps)} curriculum_steps for {len(phases)} curriculum_weights")
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in steps):
             raise ValueError(f"curriculum_steps must be integers, got {list(steps)}")
@@ -146,13 +161,22 @@ class TrainConfig:
         object.__setattr__(self, "curriculum_steps", tuple(steps))
         object.__setattr__(self, "curriculum_weights", tuple(normal))
 
+    def phase_at(self, timesteps: int) -> int:
+        """The curriculum phase after ``timesteps`` environment steps: -1 before the first step count,
+        else the index of the last ``curriculum_steps`` entry reached."""
+        return sum(timesteps >= start for start in self.curriculum_steps) - 1
+
     def weights_at(self, timesteps: int) -> tuple[float, ...]:
         """The scenario weights in force after ``timesteps`` environment steps (the curriculum's phase)."""
-        weights = self.scenario_weights or tuple(1.0 for _ in self.scenarios)
-        for start, phase in zip(self.curriculum_steps, self.curriculum_weights, strict=True):
-            if timesteps >= start:
-                weights = phase
-        return weights
+        phase = self.phase_at(timesteps)
+        if phase >= 0 and self.curriculum_weights:
+            return self.curriculum_weights[phase]
+        return self.scenario_weights or tuple(1.0 for _ in self.scenarios)
+
+    def reward_at(self, timesteps: int) -> str:
+        """The reward preset in force after ``timesteps`` environment steps (the curriculum's phase)."""
+        phase = self.phase_at(timesteps)
+        return self.curriculum_rewards[phase] if phase >= 0 and self.curriculum_rewards else self.reward
 
     @property
     def mixed(self) -> bool:
@@ -323,7 +347,7 @@ def _callback_class() -> type:
             self.best = -1.0
             self.bar: Any = None
             self.outcomes: list[str] = []
-            self.weights: tuple[float, ...] | None = None  # the curriculum phase the envs draw with
+            self.phase: int | None = None  # the curriculum phase the envs are in (None: no curriculum)
 
         def _on_training_start(self) -> None:
             from tqdm import tqdm
@@ -344,24 +368,31 @@ def _callback_class() -> type:
                 mininterval=2.0,
             )
             if self.cfg.curriculum_steps:
-                self.weights = self.cfg.weights_at(0)
+                self.phase = -1
                 self._follow_curriculum()  # a resumed run picks up its phase
 
         def _follow_curriculum(self) -> None:
             """Switch every env to the curriculum phase of the current step count (effective at each
-            env's next reset), once per phase change."""
-            weights = self.cfg.weights_at(self.num_timesteps)
-            if weights != self.weights:
-                self.weights = weights
+            env's next reset), once per phase change: its scenario weights and/or its reward."""
+            phase = self.cfg.phase_at(self.num_timesteps)
+            if phase == self.phase:
+                return
+            self.phase = phase
+            if self.cfg.curriculum_weights:
+                weights = self.cfg.weights_at(self.num_timesteps)
                 self.training_env.env_method("set_mix_weights", weights)
                 self.bar.write(f"[{self.num_timesteps} steps] curriculum: scenario weights {list(weights)}")
+            if self.cfg.curriculum_rewards:
+                reward = self.cfg.reward_at(self.num_timesteps)
+                self.training_env.env_method("set_reward", reward)
+                self.bar.write(f"[{self.num_timesteps} steps] curriculum: reward {reward!r}")
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
                 if info.get("outcome") in ("success", "collision", "timeout"):
                     self.outcomes.append(info["outcome"])
             self.bar.update(self.model.n_envs)
-            if self.weights is not None:
+            if self.phase is not None:
                 self._follow_curriculum()
             if self.num_timesteps >= self.next_eval:
                 self.next_eval += self.cfg.eval_every_steps

@@ -164,12 +164,8 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ConfigError(f"perception must be one of {sorted(PERCEPTIONS)}, got {perception!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']}")
-        if isinstance(reward, str):
-            if reward not in REWARD_PRESETS:
-                raise ConfigError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {reward!r}")
-            reward_cfg = REWARD_PRESETS[reward]
-        else:
-            reward_cfg = reward
+        reward_cfg = _reward_config(reward)
+        self._next_reward: RewardConfig | None = None
         self.robot_cfg = robot or RobotConfig()
         self.lidar_cfg = LidarConfig(n_beams=n_beams, noise_std_m=lidar_noise_std_m, dropout=lidar_dropout)
         self.obs_cfg = ObservationConfig(k=k, cp=cp, scan_sectors=scan_sectors)
@@ -201,6 +197,9 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._use_scenario(self.mix.draw(self.np_random))
         self.world.spawn(self.np_random)
         self.perception.reset()
+        if self._next_reward is not None:
+            self.reward_fn = PaperReward(self._next_reward)
+            self._next_reward = None
         self.reward_fn.reset(self.world.robot_pose, self.world.goal)
         self.steps = 0
         self.outcome = Outcome.RUNNING
@@ -297,6 +296,11 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError("this env trains on one scenario, not a mix: it has no weights to set")
         self.mix = self.mix.reweighted(weights)
 
+    def set_reward(self, reward: str | RewardConfig) -> None:
+        """Use another reward (a preset name or a ``RewardConfig``) from the next ``reset`` on (a training
+        curriculum's next phase); an unknown preset is a ``ConfigError``."""
+        self._next_reward = _reward_config(reward)
+
     def action_to_command(self, action: NDArray[np.float32]) -> tuple[float, float]:
         """Map a normalised action to ``(v, w)``; NaN or a wrong shape is a ``ValueError``."""
         return command_from_action(action, self.robot_cfg)
@@ -340,3 +344,11 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "time_s": w.time_s,
             "n_tracks": self.last_tracks.ids.shape[0],
         }
+
+
+def _reward_config(reward: str | RewardConfig) -> RewardConfig:
+    if isinstance(reward, RewardConfig):
+        return reward
+    if reward not in REWARD_PRESETS:
+        raise ConfigError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {reward!r}")
+    return REWARD_PRESETS[reward]
