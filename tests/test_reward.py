@@ -191,17 +191,25 @@ def test_env_reward_is_sum_of_terms_and_waypoints_every_0_4_m() -> None:
     assert waypoint_steps == [13, 26, 39]
 
 
-def test_env_collision_and_goal_terms() -> None:
-    fwd = np.array([1.0, 0.0], dtype=np.float32)
+def _drive_into_a_disc(reward: str = "paper") -> tuple[float, dict]:
+    """Drive straight at a static disc 0.4 m ahead: the colliding step's reward and info."""
     env = CrowdNavEnv(
-        _open_scenario(obstacles=[ObstacleSpec(position=(0.4, 0.0), motion="static")]), perception="oracle"
+        _open_scenario(obstacles=[ObstacleSpec(position=(0.4, 0.0), motion="static")]),
+        perception="oracle",
+        reward=reward,
     )
     env.reset(seed=0)
     for _ in range(20):
-        _, reward, term, _, info = env.step(fwd)
+        _, reward_value, term, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
         if term:
             break
     assert info["outcome"] == "collision"
+    return reward_value, info
+
+
+def test_env_collision_and_goal_terms() -> None:
+    fwd = np.array([1.0, 0.0], dtype=np.float32)
+    reward, info = _drive_into_a_disc()
     assert info["reward_terms"]["collision"] == -200.0
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
 
@@ -242,17 +250,6 @@ def test_cautious_preset_changes_the_collision_term_alone() -> None:
     paper, cautious = REWARD_PRESETS["paper"], REWARD_PRESETS["cautious"]
     assert cautious.collision == -1000.0
     assert dataclasses.replace(cautious, collision=paper.collision) == paper
-    fwd = np.array([1.0, 0.0], dtype=np.float32)
-    env = CrowdNavEnv(
-        _open_scenario(obstacles=[ObstacleSpec(position=(0.4, 0.0), motion="static")]),
-        perception="oracle",
-        reward="cautious",
-    )
-    env.reset(seed=0)
-    for _ in range(20):
-        _, reward, term, _, info = env.step(fwd)
-        if term:
-            break
-    assert info["outcome"] == "collision"
+    reward, info = _drive_into_a_disc("cautious")
     assert info["reward_terms"]["collision"] == -1000.0
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
