@@ -130,3 +130,48 @@ def test_targets_table_marks_each_target() -> None:
     assert bad[0] == "98 (no)" and bad[1] == f"1 of {n} (no)" and bad[2].endswith("(yes)")
     assert bad[3].strip(" |") == "50 (no)"
     assert all(not line.startswith("| baseline:") for line in lines)  # baselines are not judged
+
+
+def test_collision_sides_table_pools_the_social_suite() -> None:
+    from risknav.evaluation.reproduce import collision_sides_table
+    from risknav.sim.scenarios import SOCIAL_TESTS
+
+    def ep(
+        outcome: str, side: str | None = None, speed: float | None = None, fault: str | None = None
+    ) -> dict:
+        return {
+            "outcome": outcome,
+            "collision_side": side,
+            "collider_speed_mps": speed,
+            "collision_fault": fault,
+        }
+
+    a, b = SOCIAL_TESTS[0], SOCIAL_TESTS[1]
+    results = [
+        {
+            "policy": "p",
+            "scenario": a,
+            "per_episode": [ep("collision", "back", 0.3, "obstacle"), ep("success")],
+        },
+        {
+            "policy": "p",
+            "scenario": b,
+            "per_episode": [ep("collision", "front", 0.0, "robot"), ep("timeout")],
+        },
+        # an evaluation from before the field: left out rather than counted as no collision
+        {
+            "policy": "old",
+            "scenario": a,
+            "per_episode": [{"outcome": "collision", "collision_fault": "robot"}],
+        },
+        {"policy": "calm", "scenario": a, "per_episode": [ep("success")]},
+        {"policy": "p", "scenario": "crossing-20", "per_episode": [ep("collision", "side", 0.1, "robot")]},
+    ]
+    lines = collision_sides_table(results)
+    assert "faster than the robot (0.22 m/s)" in lines[0]
+    rows = {line.split(" | ")[0]: line for line in lines[2:]}
+    assert set(rows) == {"| p", "| calm"}
+    # of p's 2 social collisions: 1 front, 0 side, 1 back, 0 wall; 1 faster; 1 the obstacle's fault
+    assert rows["| p"] == "| p | 2 of 4 | 50 | 0 | 50 | 0 | 50 | 50 |"
+    assert rows["| calm"].startswith("| calm | 0 of 1 |")
+    assert collision_sides_table(results[2:3]) == []

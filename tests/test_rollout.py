@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -192,3 +194,44 @@ def test_bad_arguments() -> None:
         policy = make_baseline("go-to-goal")
         policy.name = "baseline:cp-avoid"  # a name that no longer rebuilds this policy
         evaluate(policy, "crossing-20", 2, 0, workers=2, progress=False)
+
+
+def test_collision_side_and_collider_speed() -> None:
+    # the robot stands still (v = 0) facing +x; each walker comes at it from one side
+    cases = (
+        (ObstacleSpec(position=(-0.5, 0.0), velocity=(0.2, 0.0)), "back", 0.2),
+        (ObstacleSpec(position=(0.0, 0.6), velocity=(0.0, -0.3)), "side", 0.3),
+        (ObstacleSpec(position=(0.6, 0.05), velocity=(-0.25, 0.0)), "front", 0.25),
+    )
+    for walker, side, speed in cases:
+        r = evaluate(_FixedPolicy((-1.0, 0.0)), _open((walker,)), 1, 0, progress=False)
+        e = r["per_episode"][0]
+        assert e["outcome"] == "collision" and e["collision_side"] == side, (side, e)
+        assert e["collider_speed_mps"] == pytest.approx(speed)
+        assert r[f"collision_from_{side}_rate"] == 1.0
+        assert r["collision_by_faster_rate"] == (1.0 if speed > 0.22 else 0.0)
+        assert sum(r[f"collision_from_{s}_rate"] for s in ("front", "side", "back", "wall")) == 1.0
+    # driving into a standing disc: from the front, at speed 0; a success has neither figure
+    r = evaluate(
+        _FixedPolicy((1.0, 0.0)),
+        _open((ObstacleSpec(position=(0.5, 0.0), motion="static"),)),
+        1,
+        0,
+        progress=False,
+    )
+    assert (r["per_episode"][0]["collision_side"], r["per_episode"][0]["collider_speed_mps"]) == (
+        "front",
+        0.0,
+    )
+    r = evaluate(_FixedPolicy((1.0, 0.0)), _open(()), 1, 0, progress=False)
+    e = r["per_episode"][0]
+    assert e["outcome"] == "success" and e["collision_side"] is None and e["collider_speed_mps"] is None
+    assert r["collision_by_faster_rate"] == 0.0
+
+
+def test_driving_into_a_wall_is_a_wall_collision() -> None:
+    walled = replace(_open(()), arena_width_m=1.0, arena_height_m=1.0, goal=(0.3, 0.3))
+    r = evaluate(_FixedPolicy((1.0, 0.0)), walled, 1, 0, progress=False)
+    e = r["per_episode"][0]
+    assert e["outcome"] == "collision" and e["collision_side"] == "wall" and e["collider_speed_mps"] == 0.0
+    assert r["collision_from_wall_rate"] == 1.0

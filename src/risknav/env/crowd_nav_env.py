@@ -248,6 +248,7 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.outcome = Outcome.COLLISION
             info["contact_index"] = world.contact_index
             info["collision_robot_at_fault"] = world.robot_at_fault
+            info["collision_side"], info["collider_speed_mps"] = self._contact_geometry()
         elif reached:
             self.outcome = Outcome.SUCCESS
         elif truncated:
@@ -295,6 +296,20 @@ class CrowdNavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.mix is None:
             raise ValueError("this env trains on one scenario, not a mix: it has no weights to set")
         self.mix = self.mix.reweighted(weights)
+
+    def _contact_geometry(self) -> tuple[str, float]:
+        """Where the contact of a collision came from and how fast the other party moved: ``"wall"`` (speed
+        0) or, for an obstacle, ``"front"`` / ``"side"`` / ``"back"`` by the bearing of its centre in the
+        robot's frame (within 45 degrees of the heading, within 45 degrees of its reverse, else side)."""
+        w = self.world
+        j = w.contact_index
+        if j < 0:
+            return "wall", 0.0
+        pose = w.robot_pose
+        dx, dy = w.obstacle_positions[j] - pose.position
+        bearing = abs((math.atan2(dy, dx) - pose.theta + math.pi) % (2 * math.pi) - math.pi)
+        side = "front" if bearing < math.pi / 4 else "back" if bearing > 3 * math.pi / 4 else "side"
+        return side, float(math.hypot(*w.obstacle_velocities[j]))
 
     def set_reward(self, reward: str | RewardConfig) -> None:
         """Use another reward (a preset name or a ``RewardConfig``) from the next ``reset`` on (a training

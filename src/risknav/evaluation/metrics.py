@@ -26,6 +26,10 @@ Definitions (``N`` = steps of the episode, one step = one control period ``dt``)
   speed toward the obstacle along the line of centres exceeded the obstacle's speed toward the robot; a
   wall hit is always the robot's), else ``"obstacle"`` (a stream without the key counts as the robot's);
   ``None`` for other outcomes.
+- ``collision_side``: for a collision, where the contact came from: ``"wall"``, or for an obstacle
+  ``"front"`` / ``"side"`` / ``"back"`` by the bearing of its centre in the robot's frame (within 45 degrees
+  of the heading, within 45 degrees of its reverse, else side); ``collider_speed_mps``: the obstacle's speed
+  at contact (0 for a wall). ``None`` for other outcomes or a stream without the keys.
 - ``personal_space_fraction = p / N``, ``p`` = steps with ``info["personal_space_violation"]`` (a
   pedestrian surface within 0.3 m of the robot centre); 0 for no steps.
 - ``min_pedestrian_distance_m``: the smallest ``info["min_pedestrian_distance_m"]`` (gap between the
@@ -33,7 +37,9 @@ Definitions (``N`` = steps of the episode, one step = one control period ``dt``)
   no state had a pedestrian.
 
 Aggregation: rates (outcomes, and ``robot_at_fault_rate`` / ``obstacle_at_fault_rate``, the fractions
-of all episodes that ended in a collision of that fault; they sum to ``collision_rate``) carry Wilson
+of all episodes that ended in a collision of that fault; they sum to ``collision_rate``; likewise
+``collision_from_<side>_rate`` for each side, and ``collision_by_faster_rate``, collisions with an obstacle
+moving faster than ``faster_than_mps``, the robot's top speed) carry Wilson
 score intervals; means carry Student-t intervals (``mean +- t_{0.975,
 n-1} s / sqrt(n)``), clipped to the quantity's feasible range (scores to [0, 100], lengths to >= 0). With
 fewer than two values a mean has no interval (``None``).
@@ -77,6 +83,8 @@ class EpisodeMetrics:
     collision_fault: str | None = None
     personal_space_fraction: float = 0.0
     min_pedestrian_distance_m: float | None = None
+    collision_side: str | None = None
+    collider_speed_mps: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -120,6 +128,8 @@ class EpisodeRecorder:
         self.min_clearance_m = float(reset_info.get("min_clearance_m", math.inf))
         self.min_pedestrian_distance_m = float(reset_info.get("min_pedestrian_distance_m", math.inf))
         self.robot_at_fault: bool | None = None
+        self.collision_side: str | None = None
+        self.collider_speed_mps: float | None = None
         self.outcome = "running"
         self._last = self.start.copy()
         self._v: list[float] = [float(reset_info.get("v_mps", 0.0))]
@@ -146,6 +156,9 @@ class EpisodeRecorder:
         )
         if "collision_robot_at_fault" in info:
             self.robot_at_fault = bool(info["collision_robot_at_fault"])
+        if "collision_side" in info:
+            self.collision_side = str(info["collision_side"])
+            self.collider_speed_mps = float(info["collider_speed_mps"])
         v = float(info["v_mps"])
         self._v.append(v)
         self._w.append(float(info["w_radps"]))
@@ -160,9 +173,10 @@ class EpisodeRecorder:
         social = _score(self.social_violations, self.steps)
         straight = float(np.hypot(*(self.goal - self.start)))
         efficiency = straight / self.path_length_m if success and self.path_length_m > 0 else None
-        fault = None
+        fault = side = speed = None
         if outcome == "collision":
             fault = "obstacle" if self.robot_at_fault is False else "robot"
+            side, speed = self.collision_side, self.collider_speed_mps
         return EpisodeMetrics(
             outcome=outcome,
             steps=self.steps,
@@ -183,6 +197,8 @@ class EpisodeRecorder:
             min_pedestrian_distance_m=(
                 self.min_pedestrian_distance_m if math.isfinite(self.min_pedestrian_distance_m) else None
             ),
+            collision_side=side,
+            collider_speed_mps=speed,
         )
 
 
@@ -219,6 +235,8 @@ def mean_interval(
 RATE_KEYS = tuple(f"{o}_rate" for o in OUTCOMES)
 FAULTS = ("robot", "obstacle")
 FAULT_RATE_KEYS = tuple(f"{f}_at_fault_rate" for f in FAULTS)
+SIDES = ("front", "side", "back", "wall")
+SIDE_RATE_KEYS = tuple(f"collision_from_{s}_rate" for s in SIDES)
 # (name, lower bound, upper bound) of the aggregated means
 MEAN_KEYS: tuple[tuple[str, float, float], ...] = (
     ("arrival_time_s", 0.0, math.inf),
@@ -244,7 +262,9 @@ def _as_list(interval: Interval | None) -> list[float] | None:
     return None if interval is None else [interval[0], interval[1]]
 
 
-def aggregate(episodes: Sequence[EpisodeMetrics], confidence: float = 0.95) -> dict[str, Any]:
+def aggregate(
+    episodes: Sequence[EpisodeMetrics], confidence: float = 0.95, faster_than_mps: float = 0.22
+) -> dict[str, Any]:
     """Rates (Wilson) and means (t) over episodes, each beside its ``<name>_ci95`` interval.
 
     Means skip ``None`` values: ``arrival_time_s`` and ``path_efficiency`` average successful episodes
@@ -253,14 +273,22 @@ def aggregate(episodes: Sequence[EpisodeMetrics], confidence: float = 0.95) -> d
     """
     n = len(episodes)
     out: dict[str, Any] = {}
+
+    def rate(key: str, count: int) -> None:
+        out[key] = count / n if n else 0.0
+        out[f"{key}_ci95"] = list(wilson_interval(count, n, confidence))
+
+    collisions = [e for e in episodes if e.outcome == "collision"]
     for outcome, key in zip(OUTCOMES, RATE_KEYS, strict=True):
-        count = sum(e.outcome == outcome for e in episodes)
-        out[key] = count / n if n else 0.0
-        out[f"{key}_ci95"] = list(wilson_interval(count, n, confidence))
+        rate(key, sum(e.outcome == outcome for e in episodes))
     for fault, key in zip(FAULTS, FAULT_RATE_KEYS, strict=True):
-        count = sum(e.outcome == "collision" and e.collision_fault == fault for e in episodes)
-        out[key] = count / n if n else 0.0
-        out[f"{key}_ci95"] = list(wilson_interval(count, n, confidence))
+        rate(key, sum(e.collision_fault == fault for e in collisions))
+    for side, key in zip(SIDES, SIDE_RATE_KEYS, strict=True):
+        rate(key, sum(e.collision_side == side for e in collisions))
+    rate(
+        "collision_by_faster_rate",
+        sum(e.collider_speed_mps is not None and e.collider_speed_mps > faster_than_mps for e in collisions),
+    )
     for key, lo, hi in MEAN_KEYS + EXTRA_MEAN_KEYS:
         values = [v for e in episodes if (v := getattr(e, key)) is not None]
         mean, ci = mean_interval(values, confidence, lo, hi)

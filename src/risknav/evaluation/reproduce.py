@@ -15,7 +15,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from risknav.config import EVALUATION_SEED
+from risknav.config import EVALUATION_SEED, RobotConfig
+from risknav.evaluation.metrics import SIDES
 from risknav.sim.scenarios import PAPER_TESTS, SOCIAL_TESTS
 
 V1_CELLS = (
@@ -31,6 +32,9 @@ V1_CELLS = (
     "random-12",
 )
 PAPER_CSV = Path(__file__).with_name("data") / "paper_results_v1.csv"
+
+
+ROBOT_MAX_V_MPS = RobotConfig().max_v_mps
 
 
 def suite(name: str) -> list[str]:
@@ -239,6 +243,37 @@ TARGET_SOCIAL_MARGIN = 0.03
 TARGET_FAST = 0.95
 REFERENCE_PLANNER = "baseline:oracle-mpc"
 HAND_BASELINE = "baseline:cp-avoid"
+
+
+def collision_sides_table(results: list[dict[str, Any]]) -> list[str]:
+    """Where the social suite's collisions come from, pooled per policy: of all collisions, the share
+    from the front, side, back or a wall, by an obstacle faster than the robot's top speed, and the
+    pedestrian's fault. Only policies whose every social result records ``collision_side`` (evaluations
+    since the field exists); nothing when none does."""
+    rows = [r for r in results if r["scenario"] in SOCIAL_TESTS]
+    lines = []
+    for policy in sorted({r["policy"] for r in rows}):
+        mine = [r for r in rows if r["policy"] == policy]
+        episodes = [e for r in mine for e in r.get("per_episode", [])]
+        if not episodes or any("collision_side" not in e for e in episodes):
+            continue
+        hits = [e for e in episodes if e["outcome"] == "collision"]
+        if not hits:
+            lines.append(f"| {policy} | 0 of {len(episodes)} | - | - | - | - | - | - |")
+            continue
+        shares = [sum(e["collision_side"] == side for e in hits) for side in SIDES]
+        shares.append(sum((e.get("collider_speed_mps") or 0.0) > ROBOT_MAX_V_MPS for e in hits))
+        shares.append(sum(e.get("collision_fault") == "obstacle" for e in hits))
+        cells = " | ".join(f"{100 * n / len(hits):.0f}" for n in shares)
+        lines.append(f"| {policy} | {len(hits)} of {len(episodes)} | {cells} |")
+    if not lines:
+        return []
+    return [
+        "| policy | collisions | from the front % | side % | back % | wall % | by an obstacle faster than "
+        f"the robot ({ROBOT_MAX_V_MPS} m/s) % | the obstacle's fault % |",
+        "|---|---|---|---|---|---|---|---|",
+        *lines,
+    ]
 
 
 def targets_table(results: list[dict[str, Any]]) -> list[str]:
@@ -555,6 +590,19 @@ def write_report(
             *social_tables(results),
             "",
         ]
+        sides = collision_sides_table(results)
+        if sides:
+            lines += [
+                "### Where the collisions come from",
+                "",
+                "The social suite's collisions pooled per policy, by the bearing of what was hit in the "
+                "robot's frame at contact (front and back: within 45 degrees of the heading or its reverse) "
+                "and by who moved into whom (SPEC 8); for the evaluations that record it (`collision_side` "
+                "in the per-episode JSON).",
+                "",
+                *sides,
+                "",
+            ]
         targets = targets_table(results)
         if targets:
             lines += [
