@@ -17,7 +17,7 @@ REWARD_PRESETS: dict[str, RewardConfig] = {
     "ego-social": RewardConfig(ego_violation=-10.0, social_violation=-5.0),
     # the paper's terms with a collision five times dearer: at gamma 0.99 waiting forever at -2 a step is
     # worth -200, the paper's collision, so the paper's reward leaves a policy indifferent between yielding
-    # to a blind pedestrian and being run into by it (docs/design.md, "Rewards for crowds")
+    # to a blind pedestrian and being run into by it (docs/design.md, "Reward")
     "cautious": RewardConfig(collision=-1000.0),
 }
 

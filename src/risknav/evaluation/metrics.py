@@ -56,6 +56,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtri, stdtrit
 
+from risknav.config import RobotConfig
+
 SOCIAL_P_TTC = 0.4
 STALL_V_MPS = 0.01
 OUTCOMES = ("success", "collision", "timeout")
@@ -236,6 +238,7 @@ RATE_KEYS = tuple(f"{o}_rate" for o in OUTCOMES)
 FAULTS = ("robot", "obstacle")
 FAULT_RATE_KEYS = tuple(f"{f}_at_fault_rate" for f in FAULTS)
 SIDES = ("front", "side", "back", "wall")
+ROBOT_TOP_SPEED_MPS = RobotConfig().max_v_mps  # what "faster than the robot" means by default
 SIDE_RATE_KEYS = tuple(f"collision_from_{s}_rate" for s in SIDES)
 # (name, lower bound, upper bound) of the aggregated means
 MEAN_KEYS: tuple[tuple[str, float, float], ...] = (
@@ -263,7 +266,7 @@ def _as_list(interval: Interval | None) -> list[float] | None:
 
 
 def aggregate(
-    episodes: Sequence[EpisodeMetrics], confidence: float = 0.95, faster_than_mps: float = 0.22
+    episodes: Sequence[EpisodeMetrics], confidence: float = 0.95, faster_than_mps: float = ROBOT_TOP_SPEED_MPS
 ) -> dict[str, Any]:
     """Rates (Wilson) and means (t) over episodes, each beside its ``<name>_ci95`` interval.
 

@@ -15,8 +15,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from risknav.config import EVALUATION_SEED, RobotConfig
-from risknav.evaluation.metrics import SIDES
+from risknav.config import EVALUATION_SEED
+from risknav.evaluation.metrics import ROBOT_TOP_SPEED_MPS, SIDES
 from risknav.sim.scenarios import PAPER_TESTS, SOCIAL_TESTS
 
 V1_CELLS = (
@@ -32,9 +32,6 @@ V1_CELLS = (
     "random-12",
 )
 PAPER_CSV = Path(__file__).with_name("data") / "paper_results_v1.csv"
-
-
-ROBOT_MAX_V_MPS = RobotConfig().max_v_mps
 
 
 def suite(name: str) -> list[str]:
@@ -262,7 +259,7 @@ def collision_sides_table(results: list[dict[str, Any]]) -> list[str]:
             lines.append(f"| {policy} | 0 of {len(episodes)} | - | - | - | - | - | - |")
             continue
         shares = [sum(e["collision_side"] == side for e in hits) for side in SIDES]
-        shares.append(sum((e.get("collider_speed_mps") or 0.0) > ROBOT_MAX_V_MPS for e in hits))
+        shares.append(sum((e.get("collider_speed_mps") or 0.0) > ROBOT_TOP_SPEED_MPS for e in hits))
         shares.append(sum(e.get("collision_fault") == "obstacle" for e in hits))
         cells = " | ".join(f"{100 * n / len(hits):.0f}" for n in shares)
         lines.append(f"| {policy} | {len(hits)} of {len(episodes)} | {cells} |")
@@ -270,7 +267,7 @@ def collision_sides_table(results: list[dict[str, Any]]) -> list[str]:
         return []
     return [
         "| policy | collisions | from the front % | side % | back % | wall % | by an obstacle faster than "
-        f"the robot ({ROBOT_MAX_V_MPS} m/s) % | the obstacle's fault % |",
+        f"the robot ({ROBOT_TOP_SPEED_MPS} m/s) % | the obstacle's fault % |",
         "|---|---|---|---|---|---|---|---|",
         *lines,
     ]

@@ -25,7 +25,7 @@ from typing import Any
 from tqdm import tqdm
 
 from risknav.agents.policy import Policy, bind_policy, check_observation_size, load_policy
-from risknav.config import ConfigError, RobotConfig
+from risknav.config import ConfigError
 from risknav.env.crowd_nav_env import CrowdNavEnv
 from risknav.evaluation.metrics import EpisodeMetrics, EpisodeRecorder, aggregate
 from risknav.sim.scenario import Scenario
@@ -237,9 +237,7 @@ def _result(
     wall_s: float,
     max_steps: int | None,
 ) -> dict[str, Any]:
-    summary = aggregate(
-        episodes, faster_than_mps=RobotConfig().max_v_mps
-    )  # evaluation runs the default robot
+    summary = aggregate(episodes)
     total_steps = sum(e.steps for e in episodes)
     out: dict[str, Any] = {
         "scenario": scenario.name,
