@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from risknav.agents.policy import Policy, bind_policy, load_policy
+from risknav.agents.policy import Policy, load_policy
 from risknav.config import EVALUATION_SEED
-from risknav.evaluation.rollout import make_env
+from risknav.env.crowd_nav_env import CrowdNavEnv
+from risknav.evaluation.rollout import make_env, run_episode
 
 LAGS = (1, 3, 7)
 """Steps before the contact at which the top-K slots are checked (0.15, 0.45 and 1.05 s at dt 0.15)."""
@@ -33,18 +34,20 @@ def collision_warnings(
     dt = env.robot_cfg.dt_s
     hits: list[dict[str, Any]] = []
     for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        bind_policy(pol, env)
         history: list[tuple[set[int], set[int]]] = []  # (in a slot, in view) per step, as obstacle indices
-        info: dict[str, Any] = {}
-        for _ in range(env.max_steps):
-            obs, _, terminated, truncated, info = env.step(pol.act(obs))
-            ids = env.last_tracks.ids
-            history.append(({int(ids[j]) for j in env.last_topk.indices}, {int(x) for x in ids}))
-            if terminated or truncated:
-                break
-        j = int(info.get("contact_index", -1))
-        if info.get("outcome") != "collision" or j < 0:
+        last: dict[str, Any] = {}
+
+        def watch(
+            e: CrowdNavEnv, info: dict[str, Any], history: list[Any] = history, last: dict[str, Any] = last
+        ) -> None:
+            ids = e.last_tracks.ids
+            history.append(({int(ids[j]) for j in e.last_topk.indices}, {int(x) for x in ids}))
+            last["info"] = info
+
+        if run_episode(env, pol, seed + i, on_step=watch).outcome != "collision":
+            continue
+        j = int(last["info"].get("contact_index", -1))
+        if j < 0:
             continue
         unseen = [k for k, (_, seen) in enumerate(history) if j not in seen]
         first = unseen[-1] + 1 if unseen else 0

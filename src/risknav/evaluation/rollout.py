@@ -17,7 +17,7 @@ import math
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any
@@ -73,8 +73,15 @@ def make_env(
     return env
 
 
-def run_episode(env: CrowdNavEnv, policy: Policy, seed: int, max_steps: int | None = None) -> EpisodeMetrics:
-    """One episode from ``env.reset(seed=seed)``; a NaN action is a ``ValueError`` naming the episode."""
+def run_episode(
+    env: CrowdNavEnv,
+    policy: Policy,
+    seed: int,
+    max_steps: int | None = None,
+    on_step: Callable[[CrowdNavEnv, dict[str, Any]], None] | None = None,
+) -> EpisodeMetrics:
+    """One episode from ``env.reset(seed=seed)``; a NaN action is a ``ValueError`` naming the episode.
+    ``on_step(env, info)``, when given, sees the env after each step (for diagnostics)."""
     obs, info = env.reset(seed=seed)
     bind_policy(policy, env)  # the optional hook of a privileged planner
     recorder = EpisodeRecorder(info, env.world.goal, env.robot_cfg.dt_s)
@@ -86,6 +93,8 @@ def run_episode(env: CrowdNavEnv, policy: Policy, seed: int, max_steps: int | No
         except ValueError as exc:
             raise ValueError(f"policy {policy.name}, episode seed {seed}, step {step}: {exc}") from None
         recorder.record(info)
+        if on_step is not None:
+            on_step(env, info)
         if terminated or truncated:
             break
     return recorder.finish()
