@@ -15,7 +15,9 @@ from risknav.sim.collision import disc_segment_distance
 from risknav.sim.generator import (
     GENERATOR_MOTIONS,
     GENERATOR_PRESETS,
+    INTERCEPT_ROBOT_MPS,
     LAYOUTS,
+    ROBOT_RADIUS_M,
     TRAINING_REPLAYS,
     GeneratorParams,
     generate_scenario,
@@ -214,3 +216,38 @@ def test_stream_rooms_flow_in_one_or_two_directions() -> None:
     )
     with pytest.raises(ConfigError, match="flows"):
         GeneratorParams(flows=(2, 1))
+
+
+def _hits_a_robot_on_the_straight_route(room: Scenario) -> list[bool]:
+    """For each obstacle: whether, moving straight on, it would touch a robot that drives the straight
+    start-goal line at the speed interceptors are timed for."""
+    start, goal = np.array(room.robot_start), np.array(room.goal)
+    route = float(np.linalg.norm(goal - start))
+    ts = np.arange(0.0, room.time_limit_s, 0.1)
+    robot = start + np.outer(np.minimum(ts * INTERCEPT_ROBOT_MPS, route), (goal - start) / route)
+    out = []
+    for o in room.obstacles:
+        disc = np.array(o.position) + np.outer(ts, o.velocity)
+        out.append(float(np.min(np.linalg.norm(robot - disc, axis=1))) < o.radius_m + ROBOT_RADIUS_M)
+    return out
+
+
+def test_intercept_rooms_aim_their_discs_at_the_robots_route() -> None:
+    p = preset_params("generated-intercept")
+    hits: list[bool] = []
+    for seed in range(30):
+        room = generated_scenario(seed, p, "gen-intercept")
+        assert 1 <= len(room.obstacles) <= 6 and all(o.motion == "constant" for o in room.obstacles)
+        assert all(0.15 - 1e-3 <= math.hypot(*o.velocity) <= 0.3 + 1e-3 for o in room.obstacles)
+        hits += _hits_a_robot_on_the_straight_route(room)
+    assert np.mean(hits) > 0.8
+    # the same generator without the option: discs in random directions, which mostly miss that robot
+    from dataclasses import replace
+
+    plain = replace(p, intercept_probability=0.0)
+    misses = [
+        not h for s in range(30) for h in _hits_a_robot_on_the_straight_route(generated_scenario(s, plain))
+    ]
+    assert np.mean(misses) > 0.5
+    with pytest.raises(ConfigError, match="intercept_probability"):
+        GeneratorParams(intercept_probability=1.5)

@@ -53,6 +53,16 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
         "flows": (1, 2),
         "replay_probability": 0.0,
     },
+    # interceptors: 1-6 constant-velocity discs that never yield, each aimed to cross the robot's straight
+    # route when the robot gets there, from any side (behind included), up to faster than the robot: the
+    # situations where the learned policies get hit (docs/design.md, "Did it see them coming?")
+    "generated-intercept": {
+        "motion_weights": (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        "speed_mps": (0.15, 0.3),
+        "count": (1, 6),
+        "intercept_probability": 1.0,
+        "replay_probability": 0.0,
+    },
 }
 """Named generator settings, each a set of overrides of the base :class:`GeneratorParams`; the rooms of
 preset ``generated-X`` are named ``gen-X-<seed>``."""
@@ -63,6 +73,8 @@ GRID_M = 0.05
 _ROBOT_FREE_M = ROBOT_RADIUS_M + 0.03  # a cell is free when a robot disc (plus 3 cm) fits there
 _REPLAY_ROOM_SPAN_M = 14.0  # the ETH/UCY scenes span about 16 x 14 m
 _MAX_ATTEMPTS = 50
+INTERCEPT_ROBOT_MPS = 0.2
+"""The robot speed an interceptor is timed for (a TurtleBot3 tops out at 0.22 m/s)."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +110,12 @@ class GeneratorParams:
     ``flow_spread_rad`` of it) instead of its own direction. At ``(0, 0)`` nothing is drawn for it, so
     rooms are exactly those of a generator without the option."""
     flow_spread_rad: float = 0.3
+    intercept_probability: float = 0.0
+    """Probability that a ``constant`` member is aimed at the robot's route: placed so that, moving at
+    its speed in a random direction, it reaches a point of the straight start-goal line when a robot
+    driving that line at ``INTERCEPT_ROBOT_MPS`` would (time jittered by +-25 %), with no wall in between.
+    A member that cannot be placed so keeps an ordinary placement. At 0 nothing is drawn for it, so rooms
+    are exactly those of a generator without the option."""
     replay_probability: float = 0.15
     """Probability that the room also replays a recorded crowd."""
     replay_files: tuple[str, ...] = TRAINING_REPLAYS
@@ -147,6 +165,7 @@ class GeneratorParams:
             ("jitter_position_m", 0.0, 0.2),
             ("jitter_heading_rad", 0.0, math.pi),
             ("flow_spread_rad", 0.0, math.pi),
+            ("intercept_probability", 0.0, 1.0),
         ):
             value = getattr(self, name)
             check(lo <= value <= hi, f"{name} must lie in [{lo}, {hi}], got {value}")
@@ -427,6 +446,12 @@ def _crowd(
         motion = GENERATOR_MOTIONS[_pick(rng, p.motion_weights)]
         radius = _r(rng.uniform(*p.radius_m))
         speed = _r(rng.uniform(*p.speed_mps))
+        if motion == "constant" and p.intercept_probability > 0.0 and rng.random() < p.intercept_probability:
+            aimed = _interceptor(rng, p, grid, radius, speed, start, goal, placed)
+            if aimed is not None:
+                placed.append((aimed.position, radius))
+                out.append(aimed)
+                continue
         for _ in range(300):
             q = _point(rng, hw - radius - jit, hh - radius - jit)
             if (
@@ -446,6 +471,48 @@ def _crowd(
             return None
         out.append(member)
     return out
+
+
+def _interceptor(
+    rng: np.random.Generator,
+    p: GeneratorParams,
+    grid: _Grid,
+    radius: float,
+    speed: float,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    placed: list[tuple[tuple[float, float], float]],
+) -> ObstacleSpec | None:
+    """A ``constant`` member timed to cross the start-goal line where the robot will be (None if none
+    fits in 100 tries): a crossing point at 15-90 % of the route, the robot's time to it at
+    ``INTERCEPT_ROBOT_MPS`` (+-25 %), a random heading, and the start that many seconds back along it."""
+    if speed < 0.05:
+        return None
+    hw, hh = grid.xs[-1] + GRID_M / 2, grid.ys[-1] + GRID_M / 2
+    jit = p.jitter_position_m
+    route = math.dist(start, goal)
+    for _ in range(100):
+        f = rng.uniform(0.15, 0.9)
+        meet = (start[0] + f * (goal[0] - start[0]), start[1] + f * (goal[1] - start[1]))
+        t = f * route / INTERCEPT_ROBOT_MPS * rng.uniform(0.75, 1.25)
+        a = rng.uniform(-math.pi, math.pi)
+        ux, uy = math.cos(a), math.sin(a)
+        q = (_r(meet[0] - speed * t * ux), _r(meet[1] - speed * t * uy))
+        if abs(q[0]) > hw - radius - jit or abs(q[1]) > hh - radius - jit:
+            continue
+        if (
+            math.dist(q, start) <= p.crowd_clearance_m + radius + ROBOT_RADIUS_M + jit
+            or math.dist(q, goal) <= p.crowd_clearance_m + radius + jit
+            or any(math.dist(q, c) < radius + r + 2 * jit + 0.02 for c, r in placed)
+        ):
+            continue
+        # no wall on its way to the crossing point
+        n = max(2, int(speed * t / 0.05))
+        path = [(q[0] + (meet[0] - q[0]) * i / n, q[1] + (meet[1] - q[1]) * i / n) for i in range(n + 1)]
+        if min(grid.wall_gap(x) for x in path) < radius + jit + 0.02:
+            continue
+        return ObstacleSpec(q, radius, "constant", velocity=(_r(speed * ux), _r(speed * uy)))
+    return None
 
 
 def _member(
