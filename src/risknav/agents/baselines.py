@@ -14,6 +14,8 @@ processes can rebuild the identical controller from it).
 - ``oracle-mpc``: a privileged reference, not a policy a robot could run: sampling MPC that plans on
   exact copies of the true world (the crowd's true future) and ignores the observation; it needs
   ``bind(env)`` after every reset (see :mod:`risknav.agents.oracle_mpc`).
+- ``range-mpc``: the same planner held to the laser's range: the obstacles within ``l_max`` only, at
+  constant velocity, no look at the future (see :mod:`risknav.agents.range_mpc`).
 """
 
 from __future__ import annotations
@@ -265,10 +267,17 @@ def _oracle_mpc(**options: Any) -> _Baseline:
     return OracleMPC(**options)  # type: ignore[arg-type]
 
 
+def _range_mpc(**options: Any) -> _Baseline:
+    from risknav.agents.range_mpc import RangeMPC  # it builds on this module
+
+    return RangeMPC(**options)  # type: ignore[arg-type]
+
+
 BASELINES: dict[str, Callable[..., _Baseline]] = {
     GoToGoal.kind: GoToGoal,
     CPAvoid.kind: CPAvoid,
     "oracle-mpc": _oracle_mpc,
+    "range-mpc": _range_mpc,
 }
 _OPTIONS = {"k": int, "scan_sectors": int, "perception": str}
 

@@ -795,6 +795,36 @@ class OracleMPC(_Baseline):
         total = float(cost[0]) + (0.0 if hit < 0 else COLLISION_COST + self.horizon_steps - hit)
         return _Plan(commands, obstacles, robot, times, hit, reached, total, end)
 
+    def _screen_candidates(
+        self,
+        pose: FloatArray,
+        goal: FloatArray,
+        nominal: FloatArray,
+        obstacles: FloatArray,
+        radii: FloatArray,
+        walls: FloatArray,
+    ) -> FloatArray:
+        """Screen every candidate and the ``nominal`` commands (last row) against predicted obstacles
+        ``(H + 1, N, 2)``; their costs, a predicted contact included (the commands land in ``_commands``)."""
+        _screen(
+            pose,
+            goal,
+            self.segments,
+            nominal[None],
+            obstacles,
+            radii,
+            walls,
+            self.field,
+            self.guide,
+            self.grid,
+            self._screen_p,
+            self._commands,
+            self._cost,
+            self._hit,
+        )
+        h = self.horizon_steps
+        return self._cost + np.where(self._hit >= 0, COLLISION_COST + h - self._hit, 0.0)
+
     def _improve(self, world: World, nominal: _Plan) -> _Plan:
         """Screen the candidates against the nominal prediction; verify the promising ones on clones."""
         rc = self.robot
@@ -811,23 +841,7 @@ class OracleMPC(_Baseline):
         t = np.clip(((pose[:2] - a) * e).sum(axis=1) / np.maximum((e * e).sum(axis=1), 1e-18), 0.0, 1.0)
         near = np.hypot(*(a + t[:, None] * e - pose[:2]).T) <= reach
         walls = np.ascontiguousarray(walls[near])
-        _screen(
-            pose,
-            world.goal,
-            self.segments,
-            nominal.commands[None],
-            obstacles,
-            radii,
-            walls,
-            self.field,
-            self.guide,
-            self.grid,
-            self._screen_p,
-            self._commands,
-            self._cost,
-            self._hit,
-        )
-        score = self._cost + np.where(self._hit >= 0, COLLISION_COST + h - self._hit, 0.0)
+        score = self._screen_candidates(pose, world.goal, nominal.commands, obstacles, radii, walls)
         best = nominal
         budget = self.max_verify if nominal.hit < 0 else self.max_verify_rescue
         last = score.shape[0] - 1  # the nominal itself
