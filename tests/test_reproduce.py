@@ -175,3 +175,28 @@ def test_collision_sides_table_pools_the_social_suite() -> None:
     assert rows["| p"] == "| p | 2 of 4 | 50 | 0 | 50 | 0 | 50 | 50 |"
     assert rows["| calm"].startswith("| calm | 0 of 1 |")
     assert collision_sides_table(results[2:3]) == []
+
+
+def test_range_table_lists_the_scenarios_below_target() -> None:
+    from risknav.evaluation.reproduce import range_table
+    from risknav.sim.scenarios import SOCIAL_TESTS
+
+    def row(policy: str, scenario: str, rate: float) -> dict[str, object]:
+        return {"policy": policy, "scenario": scenario, "success_rate": rate, "episodes": 100}
+
+    a, b, c = SOCIAL_TESTS[:3]
+    results = [row("baseline:oracle-mpc", s, 0.92 if s == c else 1.0) for s in SOCIAL_TESTS]
+    assert range_table(results) == []  # nothing without the range-held planner
+    results += [row("baseline:range-mpc", s, 0.6 if s == a else 1.0) for s in SOCIAL_TESTS]
+    results += [row("pretrained:x", s, 0.8 if s == b else 0.97) for s in SOCIAL_TESTS]
+    results += [row("pretrained:y", s, 0.85 if s == b else 0.9) for s in SOCIAL_TESTS]
+    results += [row("pretrained:z", c, 0.8)]
+    # c: the planner reaches 92 there, so the target is within 3 points of it; the range-held planner
+    # and the best policy are both above 95 on every other scenario, which the table leaves out
+    assert range_table(results)[2:] == [
+        f"| {a} | 100 | 60 | 97 (pretrained:x) | 95 |",
+        f"| {b} | 100 | 100 | 85 (pretrained:y) | 95 |",
+    ]
+    results = [r for r in results if r["policy"] != "pretrained:x" or r["scenario"] != c]
+    results += [row("pretrained:x", c, 0.5)]
+    assert range_table(results)[-1] == f"| {c} | 92 | 100 | 90 (pretrained:y) | 89 |"

@@ -328,6 +328,42 @@ def targets_table(results: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+RANGE_PLANNER = "baseline:range-mpc"
+
+
+def range_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per social scenario: the reference planner, the same planner held to the laser's range
+    (``baseline:range-mpc``), the best learned policy there (and which) and the issue-8 target; only the
+    scenarios where the range-held planner or a learned policy is below 95 %. Empty without range-mpc
+    results."""
+    by = {(r["policy"], r["scenario"]): r for r in results}
+    if not any((RANGE_PLANNER, s) in by for s in SOCIAL_TESTS):
+        return []
+    learned = sorted({r["policy"] for r in results if not r["policy"].startswith("baseline:")})
+    lines = [
+        f"| scenario | {REFERENCE_PLANNER} % | {RANGE_PLANNER} % | best learned % (policy) | target % |",
+        "|---|---|---|---|---|",
+    ]
+    for s in SOCIAL_TESTS:
+        ref, held = by.get((REFERENCE_PLANNER, s)), by.get((RANGE_PLANNER, s))
+        mine = [(by[(p, s)]["success_rate"], p) for p in learned if (p, s) in by]
+        best = max(mine, key=lambda x: (x[0], x[1]), default=None)
+        if held is None or (
+            held["success_rate"] >= TARGET_SOCIAL and (best is None or best[0] >= TARGET_SOCIAL)
+        ):
+            continue
+        target = TARGET_SOCIAL
+        if ref is not None and ref["success_rate"] < TARGET_SOCIAL:
+            target = ref["success_rate"] - TARGET_SOCIAL_MARGIN
+        lines.append(
+            f"| {s} | " + ("-" if ref is None else f"{100 * ref['success_rate']:.0f}") + " | "
+            f"{100 * held['success_rate']:.0f} | "
+            + ("-" if best is None else f"{100 * best[0]:.0f} ({best[1]})")
+            + f" | {100 * target:.0f} |"
+        )
+    return lines
+
+
 def failing_episodes(results: list[dict[str, Any]], policy: str, limit: int = 5) -> list[str]:
     """Per scenario of the social suite, the first seeds where ``policy`` failed (to re-run or render)."""
     lines = []
@@ -609,6 +645,20 @@ def write_report(
                 "collisions counted as failures): a cell says `yes` where the target is met.",
                 "",
                 *targets,
+                "",
+            ]
+        held = range_table(results)
+        if held:
+            lines += [
+                "### What the laser's range allows",
+                "",
+                f"`{RANGE_PLANNER}` is `{REFERENCE_PLANNER}` held to the robot's sensing: it knows only the "
+                "obstacles within the laser's 0.6 m, at their current velocity, and predicts them straight "
+                "on (it keeps the map of walls, so it is an optimistic bound for a mapless robot; "
+                "`docs/baselines.md`). The social scenarios where it or the best learned policy stays "
+                "below 95 %:",
+                "",
+                *held,
                 "",
             ]
         for policy in sorted({r["policy"] for r in results if r["scenario"] in SOCIAL_TESTS}):
