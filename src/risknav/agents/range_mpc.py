@@ -7,8 +7,12 @@ true positions and current velocities, and predicts them at constant velocity ov
 others do not exist for it. There are no clone rollouts (they would tell it the future), so each step it
 takes the best candidate of the screening stage of ``oracle-mpc`` (same candidates, costs, horizon and
 guide field, the field built from the slow obstacles it sees). It keeps the map of walls, which a mapless
-robot does not have, so it is an optimistic bound: where it cannot reach 95 %, a policy that perceives
-the crowd only through the same 0.6 m laser is unlikely to (docs/baselines.md, "range-mpc").
+robot does not have.
+
+It is a comparison, not a bound: it reacts only to what is in range and expects it to go straight on,
+so a policy that has learned where pedestrians come from (keeping to one side of a corridor before the
+stream is in sight) can do better than it. Where it does well, 0.6 m of sight is enough (given the
+obstacles' true velocities); where it fails, look at the oracle (docs/baselines.md, "range-mpc").
 """
 
 from __future__ import annotations

@@ -654,9 +654,9 @@ def write_report(
                 "",
                 f"`{RANGE_PLANNER}` is `{REFERENCE_PLANNER}` held to the robot's sensing: it knows only the "
                 "obstacles within the laser's 0.6 m, at their current velocity, and predicts them straight "
-                "on (it keeps the map of walls, so it is an optimistic bound for a mapless robot; "
-                "`docs/baselines.md`). The social scenarios where it or the best learned policy stays "
-                "below 95 %:",
+                "on; it keeps the map of walls. It is a comparison, not a bound: it only reacts, and a "
+                "policy that has learned where pedestrians come from can do better (`docs/baselines.md`). "
+                "The social scenarios where it or the best learned policy stays below 95 %:",
                 "",
                 *held,
                 "",
