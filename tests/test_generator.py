@@ -251,3 +251,23 @@ def test_intercept_rooms_aim_their_discs_at_the_robots_route() -> None:
     assert np.mean(misses) > 0.5
     with pytest.raises(ConfigError, match="intercept_probability"):
         GeneratorParams(intercept_probability=1.5)
+
+
+def test_blind_intercept_rooms_walk_pedestrians_into_a_robot_that_drives_straight() -> None:
+    from risknav.evaluation.rollout import evaluate
+
+    p = preset_params("generated-intercept-blind")
+    outcomes = {}
+    for preset in ("generated-intercept-blind", "generated-reactive"):
+        hits = 0
+        for seed in range(10):
+            room = generated_scenario(seed, preset_params(preset), "x")
+            if preset == "generated-intercept-blind":
+                assert 2 <= len(room.obstacles) <= 8
+                assert all(o.motion in REACTIVE_MOTIONS and o.robot_awareness == 0.0 for o in room.obstacles)
+            run = evaluate("baseline:go-to-goal", room, episodes=1, seed=seed, perception="oracle")
+            hits += run["per_episode"][0]["outcome"] == "collision"
+        outcomes[preset] = hits
+    # go-to-goal ignores the crowd: the aimed pedestrians walk into it, the ordinary ones mostly not
+    assert outcomes["generated-intercept-blind"] >= 8 > outcomes["generated-reactive"]
+    assert p.unaware_probability == 1.0

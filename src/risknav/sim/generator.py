@@ -63,6 +63,16 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
         "intercept_probability": 1.0,
         "replay_probability": 0.0,
     },
+    # the same aim for pedestrians who ignore the robot: 2-8 social-force and ORCA walkers, each timed to
+    # cross the robot's route, walking on past it to a goal beyond; they avoid each other, not the robot
+    "generated-intercept-blind": {
+        "motion_weights": (0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+        "speed_mps": (0.15, 0.3),
+        "count": (2, 8),
+        "intercept_probability": 1.0,
+        "unaware_probability": 1.0,
+        "replay_probability": 0.0,
+    },
 }
 """Named generator settings, each a set of overrides of the base :class:`GeneratorParams`; the rooms of
 preset ``generated-X`` are named ``gen-X-<seed>``."""
@@ -111,11 +121,12 @@ class GeneratorParams:
     rooms are exactly those of a generator without the option."""
     flow_spread_rad: float = 0.3
     intercept_probability: float = 0.0
-    """Probability that a ``constant`` member is aimed at the robot's route: placed so that, moving at
-    its speed in a random direction, it reaches a point of the straight start-goal line when a robot
-    driving that line at ``INTERCEPT_ROBOT_MPS`` would (time jittered by +-25 %), with no wall in between.
-    A member that cannot be placed so keeps an ordinary placement. At 0 nothing is drawn for it, so rooms
-    are exactly those of a generator without the option."""
+    """Probability that a ``constant`` or reactive member is aimed at the robot's route: placed so that,
+    moving at its speed in a random direction, it reaches a point of the straight start-goal line when a
+    robot driving that line at ``INTERCEPT_ROBOT_MPS`` would (time jittered by +-25 %), with no wall in
+    between; a reactive member walks on to a goal 1-2 m beyond that point. A member that cannot be placed
+    so keeps an ordinary placement. At 0 nothing is drawn for it, so rooms are exactly those of a
+    generator without the option."""
     replay_probability: float = 0.15
     """Probability that the room also replays a recorded crowd."""
     replay_files: tuple[str, ...] = TRAINING_REPLAYS
@@ -446,8 +457,12 @@ def _crowd(
         motion = GENERATOR_MOTIONS[_pick(rng, p.motion_weights)]
         radius = _r(rng.uniform(*p.radius_m))
         speed = _r(rng.uniform(*p.speed_mps))
-        if motion == "constant" and p.intercept_probability > 0.0 and rng.random() < p.intercept_probability:
-            aimed = _interceptor(rng, p, grid, radius, speed, start, goal, placed)
+        if (
+            motion in ("constant", "social-force", "orca")
+            and p.intercept_probability > 0.0
+            and rng.random() < p.intercept_probability
+        ):
+            aimed = _interceptor(rng, p, grid, motion, radius, speed, start, goal, placed)
             if aimed is not None:
                 placed.append((aimed.position, radius))
                 out.append(aimed)
@@ -477,15 +492,17 @@ def _interceptor(
     rng: np.random.Generator,
     p: GeneratorParams,
     grid: _Grid,
+    motion: str,
     radius: float,
     speed: float,
     start: tuple[float, float],
     goal: tuple[float, float],
     placed: list[tuple[tuple[float, float], float]],
 ) -> ObstacleSpec | None:
-    """A ``constant`` member timed to cross the start-goal line where the robot will be (None if none
-    fits in 100 tries): a crossing point at 15-90 % of the route, the robot's time to it at
-    ``INTERCEPT_ROBOT_MPS`` (+-25 %), a random heading, and the start that many seconds back along it."""
+    """A member timed to cross the start-goal line where the robot will be (None if none fits in 100
+    tries): a crossing point at 15-90 % of the route, the robot's time to it at ``INTERCEPT_ROBOT_MPS``
+    (+-25 %), a random heading, and the start that many seconds back along it. A reactive member walks
+    to a goal 1-2 m on past the crossing point (inside the room, no wall on the way), then loops back."""
     if speed < 0.05:
         return None
     hw, hh = grid.xs[-1] + GRID_M / 2, grid.ys[-1] + GRID_M / 2
@@ -511,7 +528,18 @@ def _interceptor(
         path = [(q[0] + (meet[0] - q[0]) * i / n, q[1] + (meet[1] - q[1]) * i / n) for i in range(n + 1)]
         if min(grid.wall_gap(x) for x in path) < radius + jit + 0.02:
             continue
-        return ObstacleSpec(q, radius, "constant", velocity=(_r(speed * ux), _r(speed * uy)))
+        if motion == "constant":
+            return ObstacleSpec(q, radius, "constant", velocity=(_r(speed * ux), _r(speed * uy)))
+        on = rng.uniform(1.0, 2.0)
+        g = (_r(meet[0] + on * ux), _r(meet[1] + on * uy))
+        if abs(g[0]) > hw - radius - 0.05 or abs(g[1]) > hh - radius - 0.05:
+            continue
+        beyond = [
+            (meet[0] + (g[0] - meet[0]) * i / 20, meet[1] + (g[1] - meet[1]) * i / 20) for i in range(21)
+        ]
+        if min(grid.wall_gap(x) for x in beyond) < radius + 0.05:
+            continue
+        return _walker(rng, p, motion, q, radius, speed, g, "loop")
     return None
 
 
@@ -557,13 +585,28 @@ def _member(
     else:
         return None
     arrival = ("loop", "loop", "respawn", "stop")[int(rng.integers(0, 4))]
+    return _walker(rng, p, motion, q, radius, speed, g, arrival)
+
+
+def _walker(
+    rng: np.random.Generator,
+    p: GeneratorParams,
+    motion: str,
+    q: tuple[float, float],
+    radius: float,
+    speed: float,
+    goal: tuple[float, float],
+    arrival: str,
+) -> ObstacleSpec:
+    """A reactive member walking to ``goal``, blind to the robot with ``unaware_probability``, else with
+    an awareness drawn from ``awareness``."""
     blind = p.unaware_probability > 0.0 and rng.uniform() < p.unaware_probability
     return ObstacleSpec(
         q,
         radius,
         motion,
         speed_mps=speed,
-        waypoints=(g,),
+        waypoints=(goal,),
         on_arrival=arrival,
         robot_awareness=0.0 if blind else _r(rng.uniform(*p.awareness), 2),
     )
