@@ -25,7 +25,7 @@ from scipy import ndimage
 
 from risknav.config import ConfigError, check
 from risknav.sim.collision import disc_segment_distance
-from risknav.sim.scenario import ObstacleSpec, ReplaySpec, Scenario
+from risknav.sim.scenario import REACTIVE_MOTIONS, ObstacleSpec, ReplaySpec, Scenario
 from risknav.types import FloatArray
 
 GENERATOR_MOTIONS = ("constant", "random", "static", "random-walk", "social-force", "orca")
@@ -458,7 +458,7 @@ def _crowd(
         radius = _r(rng.uniform(*p.radius_m))
         speed = _r(rng.uniform(*p.speed_mps))
         if (
-            motion in ("constant", "social-force", "orca")
+            (motion == "constant" or motion in REACTIVE_MOTIONS)
             and p.intercept_probability > 0.0
             and rng.random() < p.intercept_probability
         ):
@@ -523,24 +523,25 @@ def _interceptor(
             or any(math.dist(q, c) < radius + r + 2 * jit + 0.02 for c, r in placed)
         ):
             continue
-        # no wall on its way to the crossing point
-        n = max(2, int(speed * t / 0.05))
-        path = [(q[0] + (meet[0] - q[0]) * i / n, q[1] + (meet[1] - q[1]) * i / n) for i in range(n + 1)]
-        if min(grid.wall_gap(x) for x in path) < radius + jit + 0.02:
-            continue
+        if _line_wall_gap(grid, q, meet, max(2, int(speed * t / 0.05))) < radius + jit + 0.02:
+            continue  # a wall on its way to the crossing point
         if motion == "constant":
             return ObstacleSpec(q, radius, "constant", velocity=(_r(speed * ux), _r(speed * uy)))
         on = rng.uniform(1.0, 2.0)
         g = (_r(meet[0] + on * ux), _r(meet[1] + on * uy))
         if abs(g[0]) > hw - radius - 0.05 or abs(g[1]) > hh - radius - 0.05:
             continue
-        beyond = [
-            (meet[0] + (g[0] - meet[0]) * i / 20, meet[1] + (g[1] - meet[1]) * i / 20) for i in range(21)
-        ]
-        if min(grid.wall_gap(x) for x in beyond) < radius + 0.05:
+        if _line_wall_gap(grid, meet, g, 20) < radius + 0.05:
             continue
         return _walker(rng, p, motion, q, radius, speed, g, "loop")
     return None
+
+
+def _line_wall_gap(grid: _Grid, a: tuple[float, float], b: tuple[float, float], n: int) -> float:
+    """The smallest wall gap at ``n + 1`` evenly spaced points of the segment from ``a`` to ``b``."""
+    return min(
+        grid.wall_gap((a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n)) for i in range(n + 1)
+    )
 
 
 def _member(
