@@ -597,13 +597,17 @@ class OracleMPC(_Baseline):
         self._guide_rows = np.full(1, -1, dtype=np.int64)  # forces a build at the first step
 
     # ----------------------------------------------------------------------------------------- guide
-    def _refresh_guide(self, world: World, predicted: FloatArray) -> None:
-        """(Re)build the distance-to-goal field when the slow discs changed or moved on."""
+    def _refresh_guide(
+        self, world: World, predicted: FloatArray, known: NDArray[np.bool_] | None = None
+    ) -> None:
+        """(Re)build the distance-to-goal field when the slow discs changed or moved on (only the
+        ``known`` obstacles count, by default every active one)."""
         sc = world.scenario
         hw, hh = sc.arena_width_m / 2, sc.arena_height_m / 2
         speed = np.hypot(world.obstacle_velocities[:, 0], world.obstacle_velocities[:, 1])
         inside = (np.abs(predicted[:, 0]) < hw) & (np.abs(predicted[:, 1]) < hh)
-        rows = np.flatnonzero(world.obstacle_active & inside & (speed < self.slow_mps))
+        known = world.obstacle_active if known is None else known
+        rows = np.flatnonzero(known & inside & (speed < self.slow_mps))
         if rows.shape == self._guide_rows.shape and np.array_equal(rows, self._guide_rows):
             moved = np.hypot(*(predicted[rows] - self._guide_discs[:, :2]).T)
             if not moved.size or moved.max() < self.guide_refresh_m:

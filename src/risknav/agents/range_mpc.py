@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.agents.baselines import _to_action
-from risknav.agents.oracle_mpc import _MOVES, OracleMPC, _build_guide
+from risknav.agents.oracle_mpc import OracleMPC
 from risknav.types import FloatArray
 
 if TYPE_CHECKING:
@@ -40,13 +40,11 @@ class RangeMPC(OracleMPC):
     def __init__(self, k: int | None = None, scan_sectors: int = 360, perception: str = "lidar") -> None:
         super().__init__(k, scan_sectors, perception)
         self._commands_prev: FloatArray | None = None
-        self._guide_key: tuple[int, ...] | None = None
 
     def bind(self, env: CrowdNavEnv) -> None:
         super().bind(env)
         self.range_m = float(env.world.lidar_cfg.range_max_m)
         self._commands_prev = None
-        self._guide_key = None
 
     def _seen(self, pose: FloatArray) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]:
         assert self.env is not None
@@ -56,27 +54,6 @@ class RangeMPC(OracleMPC):
         seen = world.obstacle_active & (gap <= self.range_m)
         return seen, pos[seen], world.obstacle_velocities[seen], radii[seen]
 
-    def _refresh_seen_guide(
-        self, seen: NDArray[np.bool_], pos: FloatArray, vel: FloatArray, radii: FloatArray
-    ) -> None:
-        """Rebuild the cost-to-go field from the slow obstacles in sight when that set changes."""
-        assert self.env is not None
-        world = self.env.world
-        slow = np.hypot(vel[:, 0], vel[:, 1]) < self.slow_mps
-        rows = np.flatnonzero(seen)[slow]
-        key = tuple(int(r) for r in rows)
-        if key == self._guide_key and (
-            not rows.size or np.hypot(*(pos[slow] - self._guide_discs[:, :2]).T).max() < self.guide_refresh_m
-        ):
-            return
-        discs = np.ascontiguousarray(np.column_stack([pos[slow], radii[slow]]))
-        nx, ny = self._grid_shape
-        self.field, self.guide = _build_guide(
-            world.goal, self.grid, nx, ny, world.walls, discs, self._screen_p, self.guide_blocked_cost, _MOVES
-        )
-        self._guide_key, self._guide_discs = key, discs
-        self.stats["guides"] += 1
-
     def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         if self.env is None:
             raise RuntimeError(f"{self.name} plans on the true world: bind(env) after every env.reset()")
@@ -85,7 +62,7 @@ class RangeMPC(OracleMPC):
         h = self.horizon_steps
         pose = self._pose(world)
         seen, pos, vel, radii = self._seen(pose)
-        self._refresh_seen_guide(seen, pos, vel, radii)
+        self._refresh_guide(world, world.obstacle_positions, seen)  # from the slow obstacles in sight
         steps = np.arange(h + 1, dtype=np.float64)[:, None, None] * rc.dt_s
         if pos.shape[0]:
             predicted = np.ascontiguousarray(pos[None] + steps * vel[None])
