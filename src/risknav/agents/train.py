@@ -24,6 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from risknav.agents.imitation import (
+    Demonstrations,
+    FadingClone,
+    clone,
+    collect,
+    fill_replay_buffer,
+    warm_critic,
+)
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
 from risknav.config import VALIDATION_SEED, ObservationConfig, from_mapping, read_toml
@@ -97,6 +105,18 @@ class TrainConfig:
     eval_test_episodes: int = 10
     eval_max_steps: int = 600
     checkpoint_every_steps: int = 50_000
+    teacher: str = ""
+    """Warm start from a teacher (a ``baseline:`` name such as ``"range-mpc"``; empty: none): demonstrations,
+    behaviour cloning, a critic warm-up and a fading cloning pull (``risknav.agents.imitation``)."""
+    teacher_steps: int = 50_000
+    """Environment steps the teacher drives (in the mix of the curriculum's last phase)."""
+    teacher_noise: float = 0.1
+    """Standard deviation of the Gaussian noise added to the teacher's executed action."""
+    teacher_bc_steps: int = 20_000
+    teacher_critic_steps: int = 10_000
+    teacher_fade_steps: int = 100_000
+    """TD3 environment steps over which the cloning pull falls to 0 (0: no pull)."""
+    teacher_lr: float = 3e-4
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.batch_size < 1:
@@ -124,6 +144,28 @@ class TrainConfig:
             raise ValueError(f"perception must be one of {sorted(PERCEPTIONS)}, got {self.perception!r}")
         if self.reward not in REWARD_PRESETS:
             raise ValueError(f"reward must be one of {sorted(REWARD_PRESETS)}, got {self.reward!r}")
+        self._check_teacher()
+
+    def _check_teacher(self) -> None:
+        if not self.teacher:
+            return
+        from risknav.agents.baselines import BASELINES
+
+        if self.teacher not in BASELINES:
+            known = ", ".join(sorted(BASELINES))
+            raise ValueError(f"teacher must be a baseline name ({known}), got {self.teacher!r}")
+        if self.teacher_steps < self.n_envs:
+            raise ValueError(f"teacher_steps must be >= n_envs ({self.n_envs}), got {self.teacher_steps}")
+        counts = (self.teacher_bc_steps, self.teacher_critic_steps, self.teacher_fade_steps)
+        if min(counts) < 0:
+            raise ValueError("teacher_bc_steps, teacher_critic_steps and teacher_fade_steps must be >= 0")
+        if not 0.0 <= self.teacher_noise <= 1.0:
+            raise ValueError(f"teacher_noise must lie in [0, 1], got {self.teacher_noise}")
+        if not self.teacher_lr > 0.0:
+            raise ValueError(f"teacher_lr must be > 0, got {self.teacher_lr}")
+        from risknav.agents.imitation import teacher_seed
+
+        teacher_seed(self.seed)
 
     def _check_curriculum(self) -> None:
         steps, phases, rewards = self.curriculum_steps, self.curriculum_weights, self.curriculum_rewards
@@ -330,6 +372,44 @@ def provenance(cfg: TrainConfig) -> dict[str, Any]:
     }
 
 
+def record_validation(
+    model: Any,
+    cfg: TrainConfig,
+    run_dir: Path,
+    timesteps: int,
+    wall_s: float,
+    train_success_recent: float,
+    best: float,
+) -> tuple[dict[str, float], dict[str, Any], float]:
+    """Validate the model's actor, append the row to ``validation.csv``, export it as
+    ``checkpoints/policy_<timesteps>.npz`` and, when it beats ``best``, as ``policy.npz`` (with
+    ``best.json``); returns the result, the row and the new best score."""
+    policy = MlpPolicy(actor_weights(model), cfg.observation, "validation", {})
+    t0 = time.perf_counter()
+    result = validate(policy, cfg)
+    row = {
+        "timesteps": timesteps,
+        "wall_s": round(wall_s, 1),
+        "train_success_recent": train_success_recent,
+        "validate_s": round(time.perf_counter() - t0, 1),
+        **result,
+    }
+    path = run_dir / "validation.csv"
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+    extra = {"timesteps": timesteps, "validation": result}
+    export_policy(model, cfg, run_dir / "checkpoints" / f"policy_{timesteps}.npz", extra)
+    if result["score"] > best:
+        best = result["score"]
+        export_policy(model, cfg, run_dir / "policy.npz", extra)
+        (run_dir / "best.json").write_text(json.dumps({"score": best, **row}))
+    return result, row, best
+
+
 def _callback_class() -> type:
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -337,9 +417,15 @@ def _callback_class() -> type:
         """Progress bar, periodic validation with best-policy export, and resumable checkpoints."""
 
         def __init__(
-            self, cfg: TrainConfig, run_dir: Path, start_wall: float, wall_before: float = 0.0
+            self,
+            cfg: TrainConfig,
+            run_dir: Path,
+            start_wall: float,
+            wall_before: float = 0.0,
+            fading: FadingClone | None = None,
         ) -> None:
             super().__init__()
+            self.fading = fading  # the teacher's cloning pull, one step per learner step while it lasts
             self.cfg, self.run_dir, self.start_wall = cfg, run_dir, start_wall
             self.wall_before = wall_before  # seconds a resumed run had trained up to its checkpoint
             self.next_eval = cfg.eval_every_steps
@@ -392,6 +478,12 @@ def _callback_class() -> type:
                 if info.get("outcome") in ("success", "collision", "timeout"):
                     self.outcomes.append(info["outcome"])
             self.bar.update(self.model.n_envs)
+            if self.fading is not None:
+                loss = self.fading.step(self.num_timesteps)
+                if loss is None:
+                    self.fading = None
+                else:
+                    self.logger.record_mean("teacher/clone_loss", loss)
             if self.phase is not None:
                 self._follow_curriculum()
             if self.num_timesteps >= self.next_eval:
@@ -406,45 +498,22 @@ def _callback_class() -> type:
             self.bar.close()
 
         def _evaluate(self) -> None:
-            policy = MlpPolicy(actor_weights(self.model), self.cfg.observation, "validation", {})
-            t0 = time.perf_counter()
-            result = validate(policy, self.cfg)
             recent = self.outcomes[-200:]
-            row = {
-                "timesteps": self.num_timesteps,
-                "wall_s": round(self._wall_s(), 1),
-                "train_success_recent": (recent.count("success") / len(recent)) if recent else 0.0,
-                "validate_s": round(time.perf_counter() - t0, 1),
-                **result,
-            }
-            path = self.run_dir / "validation.csv"
-            new = not path.exists()
-            with path.open("a", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(row))
-                if new:
-                    w.writeheader()
-                w.writerow(row)
+            result, row, self.best = record_validation(
+                self.model,
+                self.cfg,
+                self.run_dir,
+                self.num_timesteps,
+                self._wall_s(),
+                (recent.count("success") / len(recent)) if recent else 0.0,
+                self.best,
+            )
             for key, value in result.items():
                 self.logger.record(f"validation/{key}", value)
             self.bar.write(
                 f"[{self.num_timesteps} steps, {row['wall_s']:.0f} s] validation "
                 + " ".join(f"{k}={v:.2f}" for k, v in result.items())
             )
-            export_policy(
-                self.model,
-                self.cfg,
-                self.run_dir / "checkpoints" / f"policy_{self.num_timesteps}.npz",
-                {"timesteps": self.num_timesteps, "validation": result},
-            )
-            if result["score"] > self.best:
-                self.best = result["score"]
-                export_policy(
-                    self.model,
-                    self.cfg,
-                    self.run_dir / "policy.npz",
-                    {"timesteps": self.num_timesteps, "validation": result},
-                )
-                (self.run_dir / "best.json").write_text(json.dumps({"score": self.best, **row}))
 
         def _checkpoint(self) -> None:
             ck = self.run_dir / "checkpoints"
@@ -481,6 +550,50 @@ def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any
         **extra,
     }
     return save_policy_file(path, actor_weights(model), cfg.observation, meta)
+
+
+def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
+    """The teacher's phase of a fresh run (``risknav.agents.imitation``): demonstrations in the training
+    mix of the curriculum's last phase, saved to ``demonstrations.npz``; behaviour cloning; the critic's
+    warm-up; the demonstrations into the replay buffer; the cloned actor validated as step 0
+    (``checkpoints/policy_0.npz``). Writes ``teacher.json`` (counts, losses, wall-clock)."""
+    from tqdm import tqdm
+
+    t0 = time.time()
+    env = make_env(cfg)
+    if cfg.mixed:
+        env.set_mix_weights(cfg.weights_at(cfg.total_steps))
+    with tqdm(
+        total=cfg.teacher_steps, unit="step", desc=f"teacher {cfg.teacher}", file=sys.stderr, mininterval=2.0
+    ) as bar:
+        demos = collect(env, cfg.teacher, cfg.teacher_steps, cfg.teacher_noise, cfg.seed, bar.update)
+    demos.save(run_dir / "demonstrations.npz")
+    t1 = time.time()
+    clone_loss = clone(model, demos, cfg.teacher_bc_steps, cfg.batch_size, cfg.teacher_lr, cfg.seed)
+    t2 = time.time()
+    critic_loss = warm_critic(model, demos, cfg.teacher_critic_steps, cfg.batch_size, cfg.seed)
+    t3 = time.time()
+    fill_replay_buffer(model, demos)
+    result, _, _ = record_validation(model, cfg, run_dir, 0, time.time() - t0, 0.0, -1.0)
+    summary = {
+        "teacher": cfg.teacher,
+        "demonstrations": demos.summary(),
+        "clone_loss": clone_loss,
+        "critic_loss": critic_loss,
+        "collect_s": round(t1 - t0, 1),
+        "clone_s": round(t2 - t1, 1),
+        "critic_s": round(t3 - t2, 1),
+        "total_s": round(time.time() - t0, 1),
+        "validation": result,
+    }
+    (run_dir / "teacher.json").write_text(json.dumps(summary, indent=2))
+    sys.stderr.write(
+        f"teacher {cfg.teacher}: {demos.episodes} episodes, success {demos.summary()['success_rate']:.2f}; "
+        + (f"clone loss {clone_loss[0]:.3f} -> {clone_loss[-1]:.3f}; " if clone_loss else "")
+        + "cloned actor validation "
+        f"score {result['score']:.2f}\n"
+    )
+    return demos
 
 
 def train(
@@ -565,7 +678,22 @@ def train(
         )
         reset = True
     model.set_logger(logger)
-    callback = _callback_class()(cfg, run_dir, time.time(), 0.0 if reset else checkpoint_wall_s(run_dir))
+    start = time.time()
+    wall_before = 0.0 if reset else checkpoint_wall_s(run_dir)
+    fading = None
+    if cfg.teacher:
+        demos_path = run_dir / "demonstrations.npz"
+        if reset:
+            demos = teach(model, cfg, run_dir)
+            wall_before = time.time() - start  # the teacher's phase counts towards the run's cost
+            start = time.time()
+        else:
+            demos = Demonstrations.load(demos_path)
+        if cfg.teacher_fade_steps > 0 and model.num_timesteps < cfg.teacher_fade_steps:
+            fading = FadingClone(
+                model, demos, cfg.teacher_lr, cfg.teacher_fade_steps, cfg.batch_size, cfg.seed
+            )
+    callback = _callback_class()(cfg, run_dir, start, wall_before, fading)
     remaining = cfg.total_steps - (0 if reset else model.num_timesteps)
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset, log_interval=10)

@@ -1,0 +1,146 @@
+"""The teacher's warm start: demonstrations, cloning, the critic's warm-up and the fading pull."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from risknav.agents.imitation import (
+    TEACHER_SEED,
+    Demonstrations,
+    FadingClone,
+    collect,
+    teacher_seed,
+)
+from risknav.agents.td3 import load_policy_file
+from risknav.agents.train import TrainConfig, load_train_config, make_env, train
+from risknav.config import VALIDATION_SEED, ConfigError
+from risknav.env import CrowdNavEnv
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+TINY: dict[str, Any] = {
+    "scenarios": ("generated", "train"),
+    "validation": ("generated", "train"),
+    "validation_rooms": 1,
+    "scan_sectors": 36,
+    "net_arch": (32, 32),
+    "batch_size": 32,
+    "learning_starts": 50,
+    "total_steps": 300,
+    "n_envs": 2,
+    "eval_every_steps": 300,
+    "eval_train_episodes": 1,
+    "eval_test_episodes": 1,
+    "eval_max_steps": 20,
+    "checkpoint_every_steps": 10_000,
+    "buffer_size": 2000,
+    "teacher": "range-mpc",
+    "teacher_steps": 200,
+    "teacher_bc_steps": 50,
+    "teacher_critic_steps": 30,
+    "teacher_fade_steps": 200,
+}
+
+
+def _weights(path: Path) -> list[np.ndarray]:
+    return [w for pair in load_policy_file(path).weights for w in pair]
+
+
+def test_collect_is_seeded_labels_the_teacher_and_stays_in_the_training_range() -> None:
+    env = CrowdNavEnv(scenario="train", scan_sectors=36)
+    a = collect(env, "range-mpc", 150, 0.1, seed=3)
+    b = collect(env, "range-mpc", 150, 0.1, seed=3)
+    c = collect(env, "range-mpc", 150, 0.0, seed=3)
+    assert len(a) == 150 and a.obs.shape == (150, env.observation_space.shape[0])
+    for name in ("obs", "next_obs", "executed", "label", "reward"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    # noise moves the executed action off the label; without noise they are the same
+    assert np.abs(a.executed - a.label).max() > 0.01
+    np.testing.assert_array_equal(c.executed, c.label)
+    assert np.all(np.abs(a.executed) <= 1.0)
+    # consecutive rows chain: the next observation is the following row's observation within an episode
+    ends = a.terminated | a.truncated
+    for i in np.flatnonzero(~ends[:-1])[:20]:
+        np.testing.assert_array_equal(a.next_obs[i], a.obs[i + 1])
+    first = teacher_seed(3)
+    assert first >= TEACHER_SEED and first + 10_000 <= VALIDATION_SEED
+    with pytest.raises(ValueError, match="training seed range"):
+        teacher_seed(40)
+
+
+def test_demonstrations_round_trip(tmp_path: Path) -> None:
+    env = CrowdNavEnv(scenario="train", scan_sectors=36)
+    demos = collect(env, "go-to-goal", 60, 0.0, seed=0)
+    back = Demonstrations.load(demos.save(tmp_path / "d.npz"))
+    np.testing.assert_array_equal(back.obs, demos.obs)
+    assert back.summary() == demos.summary()
+    (tmp_path / "bad.npz").write_bytes(b"not an npz")
+    with pytest.raises(ConfigError, match="not a demonstrations file"):
+        Demonstrations.load(tmp_path / "bad.npz")
+
+
+def test_teacher_config_is_checked() -> None:
+    for extra, message in [
+        ({"teacher": "nobody"}, "teacher must be a baseline"),
+        ({"teacher_steps": 1}, "teacher_steps"),
+        ({"teacher_noise": -0.1}, "teacher_noise"),
+        ({"teacher_fade_steps": -1}, "must be >= 0"),
+        ({"teacher_lr": 0.0}, "teacher_lr"),
+        ({"seed": 40}, "training seed range"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            TrainConfig(**{**TINY, **extra})
+    assert TrainConfig(**{**TINY, "teacher": "", "seed": 40}).teacher == ""
+
+
+def test_fading_clone_rate_falls_to_zero() -> None:
+    class _Model:
+        def __init__(self) -> None:
+            import torch
+
+            self.actor = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Tanh())
+
+    env = CrowdNavEnv(scenario="train", scan_sectors=36)
+    demos = collect(env, "go-to-goal", 20, 0.0, seed=0)
+    demos = replace(demos, obs=demos.obs[:, :3])
+    fading = FadingClone(_Model(), demos, lr=1e-3, fade_steps=100, batch_size=8, seed=0)
+    assert fading.rate(0) == pytest.approx(1e-3) and fading.rate(50) == pytest.approx(5e-4)
+    assert fading.step(10) is not None and fading.step(100) is None and fading.rate(500) == 0.0
+
+
+def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(tmp_path: Path) -> None:
+    cfg = TrainConfig(**TINY)
+    a = train(cfg, runs_dir=tmp_path / "a")
+    b = train(cfg, runs_dir=tmp_path / "b")
+    for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
+        np.testing.assert_array_equal(wa, wb)
+    summary = json.loads((a / "teacher.json").read_text())
+    assert summary["teacher"] == "range-mpc" and summary["demonstrations"]["steps"] == 200
+    assert summary["clone_loss"][-1] < summary["clone_loss"][0]
+    rows = list(csv.DictReader((a / "validation.csv").open()))
+    assert [int(r["timesteps"]) for r in rows] == [0, 300]
+    assert float(rows[0]["wall_s"]) > 0 and float(rows[1]["wall_s"]) > float(rows[0]["wall_s"])
+    assert (a / "checkpoints" / "policy_0.npz").is_file() and (a / "demonstrations.npz").is_file()
+    # the cloned actor, not a fresh one, is what TD3 starts from
+    cloned = _weights(a / "checkpoints" / "policy_0.npz")
+    untaught = train(
+        replace(cfg, teacher="", total_steps=2, eval_every_steps=10_000), runs_dir=tmp_path / "c"
+    )
+    assert any(
+        not np.array_equal(x, y) for x, y in zip(cloned, _weights(untaught / "final.npz"), strict=True)
+    )
+
+
+def test_teacher_recipe_loads_and_demonstrates_in_its_mix() -> None:
+    cfg = load_train_config(CONFIGS / "crowd-v14.toml")
+    assert cfg.teacher == "range-mpc" and cfg.teacher_steps >= 50_000
+    env = make_env(cfg)
+    env.set_mix_weights(cfg.weights_at(cfg.total_steps))
+    demos = collect(env, cfg.teacher, 300, cfg.teacher_noise, cfg.seed)
+    assert demos.finished >= 1 and np.all(np.isfinite(demos.obs))
