@@ -62,4 +62,9 @@ def test_ship_installs_the_selected_policy_with_provenance(tmp_path: Path, monke
     assert meta["git_commit"] == "abc" and meta["selection"]["selected"] == "policy_1000.npz"
     assert (pretrained / "demo_validation.csv").read_text().startswith("timesteps")
     assert load_policy("pretrained:demo").observation.scan_sectors == 36
+    assert "teacher" not in meta
+    # a run warm-started from a teacher ships its phase's figures too
+    (run / "teacher.json").write_text(json.dumps({"teacher": "range-mpc", "total_s": 1.0}))
+    assert main(["select", str(run), "--episodes", "1", "--workers", "1", "--ship", "demo"]) == 0
+    assert json.loads((pretrained / "demo.json").read_text())["teacher"]["teacher"] == "range-mpc"
     assert main(["select", str(run), "--episodes", "1", "--ship", "Bad Name"]) == 2

@@ -186,7 +186,8 @@ def _select_on_set(
 
 def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
     """Copy the selected policy into the package as ``pretrained:NAME`` with its provenance: the run's
-    config, commit, versions and command (``run.json``), the selection scores and the validation curve."""
+    config, commit, versions and command (``run.json``), the selection scores, the teacher's phase
+    (``teacher.json``, when the run had one) and the validation curve."""
     from risknav.agents.policy import PRETRAINED_DIR
 
     if not re.fullmatch(r"[a-z0-9][a-z0-9_-]*", name):
@@ -194,6 +195,8 @@ def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
     target = PRETRAINED_DIR / f"{name}.npz"
     shutil.copyfile(run_dir / "selected.npz", target)
     provenance = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text()), "selection": summary}
+    if (run_dir / "teacher.json").is_file():  # a run warm-started from a teacher: its phase's figures
+        provenance["teacher"] = json.loads((run_dir / "teacher.json").read_text())
     (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps(provenance, indent=1))
     if (run_dir / "validation.csv").is_file():
         shutil.copyfile(run_dir / "validation.csv", PRETRAINED_DIR / f"{name}_validation.csv")
