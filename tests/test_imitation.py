@@ -14,7 +14,7 @@ import pytest
 from risknav.agents.imitation import (
     TEACHER_SEED,
     Demonstrations,
-    FadingClone,
+    Guide,
     collect,
     teacher_seed,
 )
@@ -44,6 +44,9 @@ TINY: dict[str, Any] = {
     "teacher_steps": 200,
     "teacher_bc_steps": 50,
     "teacher_critic_steps": 30,
+    "teacher_rounds": 1,
+    "teacher_round_steps": 60,
+    "teacher_hold_steps": 100,
     "teacher_fade_steps": 200,
 }
 
@@ -90,7 +93,9 @@ def test_teacher_config_is_checked() -> None:
         ({"teacher": "nobody"}, "teacher must be a baseline"),
         ({"teacher_steps": 1}, "teacher_steps"),
         ({"teacher_noise": -0.1}, "teacher_noise"),
-        ({"teacher_fade_steps": -1}, "must be >= 0"),
+        ({"teacher_fade_steps": -1}, "teacher_fade_steps must be an integer >= 0"),
+        ({"teacher_rounds": 1.5}, "teacher_rounds must be an integer"),
+        ({"teacher_bc_weight": float("inf")}, "teacher_bc_weight"),
         ({"teacher_lr": 0.0}, "teacher_lr"),
         ({"seed": 40}, "training seed range"),
     ]:
@@ -99,19 +104,42 @@ def test_teacher_config_is_checked() -> None:
     assert TrainConfig(**{**TINY, "teacher": "", "seed": 40}).teacher == ""
 
 
-def test_fading_clone_rate_falls_to_zero() -> None:
-    class _Model:
-        def __init__(self) -> None:
-            import torch
-
-            self.actor = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Tanh())
+def test_guide_holds_then_fades() -> None:
+    import torch
 
     env = CrowdNavEnv(scenario="train", scan_sectors=36)
     demos = collect(env, "go-to-goal", 20, 0.0, seed=0)
-    demos = replace(demos, obs=demos.obs[:, :3])
-    fading = FadingClone(_Model(), demos, lr=1e-3, fade_steps=100, batch_size=8, seed=0)
-    assert fading.rate(0) == pytest.approx(1e-3) and fading.rate(50) == pytest.approx(5e-4)
-    assert fading.step(10) is not None and fading.step(100) is None and fading.rate(500) == 0.0
+    guide = Guide(demos, hold_steps=50, bc_weight=2.0, fade_steps=100, seed=0)
+    assert guide.holding(49) and not guide.holding(50)
+    assert guide.weight(0) == pytest.approx(2.0) and guide.weight(50) == pytest.approx(1.0)
+    assert guide.weight(100) == 0.0 and guide.weight(500) == 0.0
+    assert Guide(demos, 0, 1.0, 0, 0).weight(0) == 0.0
+    actor = torch.nn.Sequential(torch.nn.Linear(demos.obs.shape[1], 2), torch.nn.Tanh())
+    assert float(guide.clone_loss(actor, 8).detach()) >= 0.0
+
+
+def test_concat_keeps_rows_and_sums_counts() -> None:
+    env = CrowdNavEnv(scenario="train", scan_sectors=36)
+    a = collect(env, "go-to-goal", 30, 0.0, seed=0)
+    b = collect(env, "go-to-goal", 20, 0.0, seed=0, first_episode=a.episodes)
+    both = Demonstrations.concat([a, b])
+    assert len(both) == 50 and both.episodes == a.episodes + b.episodes
+    np.testing.assert_array_equal(both.obs[30:], b.obs)
+
+
+def test_dagger_lets_the_student_drive_and_the_teacher_label() -> None:
+    env = CrowdNavEnv(scenario="train", scan_sectors=36)
+
+    def still(obs: np.ndarray) -> np.ndarray:
+        return np.array([-1.0, 0.0], np.float32)  # stands still
+
+    d = collect(env, "range-mpc", 40, 0.0, seed=0, driver=still)
+    np.testing.assert_array_equal(d.executed, np.tile([-1.0, 0.0], (40, 1)))
+    assert np.abs(d.label - d.executed).max() > 0.5  # the teacher would have driven
+    # the robot stood still: the goal part of the observation (after 36 sectors) did not change
+    ends = np.flatnonzero(d.terminated | d.truncated)
+    last = int(ends[0]) if ends.size else 39
+    np.testing.assert_allclose(d.obs[: last + 1, 36:39], np.tile(d.obs[0, 36:39], (last + 1, 1)), atol=1e-5)
 
 
 def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(tmp_path: Path) -> None:
@@ -121,8 +149,9 @@ def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(t
     for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
         np.testing.assert_array_equal(wa, wb)
     summary = json.loads((a / "teacher.json").read_text())
-    assert summary["teacher"] == "range-mpc" and summary["demonstrations"]["steps"] == 200
-    assert summary["clone_loss"][-1] < summary["clone_loss"][0]
+    assert summary["teacher"] == "range-mpc" and summary["demonstrations"]["steps"] == 260
+    assert [r["driver"] for r in summary["rounds"]] == ["teacher", "student"]
+    assert summary["rounds"][0]["clone_loss"][-1] < summary["rounds"][0]["clone_loss"][0]
     rows = list(csv.DictReader((a / "validation.csv").open()))
     assert [int(r["timesteps"]) for r in rows] == [0, 300]
     assert float(rows[0]["wall_s"]) > 0 and float(rows[1]["wall_s"]) > float(rows[0]["wall_s"])
@@ -144,3 +173,16 @@ def test_teacher_recipe_loads_and_demonstrates_in_its_mix() -> None:
     env.set_mix_weights(cfg.weights_at(cfg.total_steps))
     demos = collect(env, cfg.teacher, 300, cfg.teacher_noise, cfg.seed)
     assert demos.finished >= 1 and np.all(np.isfinite(demos.obs))
+
+
+def test_a_held_actor_does_not_move(tmp_path: Path) -> None:
+    """While the guide holds the actor only the critic learns: the actor TD3 ends with is the cloned one."""
+    cfg = TrainConfig(**{**TINY, "teacher_hold_steps": 10_000})
+    run = train(cfg, runs_dir=tmp_path)
+    for x, y in zip(_weights(run / "checkpoints" / "policy_0.npz"), _weights(run / "final.npz"), strict=True):
+        np.testing.assert_array_equal(x, y)
+    released = train(cfg.__class__(**{**TINY, "teacher_hold_steps": 0}), runs_dir=tmp_path / "r")
+    moved = zip(
+        _weights(released / "checkpoints" / "policy_0.npz"), _weights(released / "final.npz"), strict=True
+    )
+    assert any(not np.array_equal(x, y) for x, y in moved)

@@ -1,29 +1,35 @@
-"""Warm-starting TD3 from a teacher: demonstrations, behaviour cloning, a critic warm-up, a fading pull.
+"""Warm-starting TD3 from a teacher: demonstrations, DAgger, a critic warm-up, a held then guided actor.
 
-A run with ``teacher = "range-mpc"`` (any ``baseline:`` name) first drives ``teacher_steps`` environment
-steps with the teacher in the run's own training mix, through the robot's own observation (scan
-perception, SPEC 6), with Gaussian noise of ``teacher_noise`` on the executed action so the demonstrations
-also show how the teacher recovers from a push off its path. Each step records the observation, the
-executed action, the teacher's own (clean) action, the reward and the next observation. Then:
+A run with ``teacher = "range-mpc"`` (any ``baseline:`` name) starts with a teacher's phase, before TD3's
+first step, in the run's own training mix and through the robot's own observation (scan perception,
+SPEC 6):
 
-1. **Behaviour cloning.** ``teacher_bc_steps`` Adam steps of mean squared error between the actor's action
-   and the teacher's clean action (labels clipped to ``LABEL_LIMIT`` so ``tanh`` is not driven into
-   saturation by full-speed commands); the target actor is copied from it.
-2. **Critic warm-up.** ``teacher_critic_steps`` steps of TD3's critic regression (clipped double-Q target
-   with target-policy smoothing, soft target updates) on the demonstrations, with the cloned actor fixed,
-   so that the first actor updates follow a critic that values what the actor already does instead of a
-   random one.
-3. **The demonstrations join the replay buffer** (with the executed actions), and for the first
-   ``teacher_fade_steps`` environment steps of TD3 each learner step is followed by one step of behaviour
-   cloning on a batch of demonstrations, with its own Adam optimiser at a learning rate falling linearly
-   from ``teacher_lr`` to 0: the actor is held near the teacher while the critic learns, then let go.
+1. **Demonstrations.** The teacher drives ``teacher_steps`` environment steps, with Gaussian noise of
+   ``teacher_noise`` on the executed action (the label is its clean action), so the data also show how
+   it recovers after a push off its path.
+2. **Behaviour cloning**: ``teacher_bc_steps`` Adam steps of mean squared error between the actor's
+   action and the teacher's (labels clipped to ``LABEL_LIMIT`` so ``tanh`` is not driven into saturation
+   by full-speed commands).
+3. **DAgger** (Ross, Gordon and Bagnell, 2011), ``teacher_rounds`` times: the cloned actor drives
+   ``teacher_round_steps`` steps (with the same noise) while the teacher labels every state it reaches;
+   the labelled states join the data set and the actor is cloned again on all of it. A cloned actor
+   only ever sees the teacher's states; DAgger shows it the states its own mistakes lead to.
+4. **Critic warm-up**: ``teacher_critic_steps`` steps of TD3's critic regression (clipped double-Q target
+   with target-policy smoothing, soft target updates) on the data set with the actor fixed.
+5. All these transitions join the replay buffer with their executed actions. TD3 then runs as
+   :func:`guided_td3_class`: for its first ``teacher_hold_steps`` environment steps the actor is held
+   (only the critic learns, on the actor's own exploration), so the first actor updates follow a
+   critic that has learned the value of what the actor does; after that the actor's loss is TD3's
+   ``-Q`` normalised by its mean magnitude (as in TD3+BC, Fujimoto and Gu, 2021) plus ``w(t)`` times the
+   cloning error on a batch of the teacher's labels, with ``w`` falling linearly from
+   ``teacher_bc_weight`` at step 0 to 0 at ``teacher_fade_steps``.
 
 The teacher plans on the true world (``range-mpc`` sees only the obstacles within the laser's 0.6 m, with
 their true velocities, and the walls); the student sees only its observation, so it can learn from the
-teacher what to do with what it sees, not what the teacher knows. Demonstration episodes use seeds from
-``TEACHER_SEED`` (training range, below ``VALIDATION_SEED``); they are saved in the run folder
-(``demonstrations.npz``) so a resumed run keeps its fading pull. Design and results: docs/design.md
-("A fourteenth recipe: a teacher").
+teacher what to do with what it sees, not what the teacher knows. Episodes use seeds from
+``TEACHER_SEED`` (training range, below ``VALIDATION_SEED``); the data set is saved in the run folder
+(``demonstrations.npz``) so a resumed run keeps its guide. Design and results: docs/design.md
+("Teachers", "A fourteenth recipe: a teacher").
 """
 
 from __future__ import annotations
@@ -92,6 +98,20 @@ class Demonstrations:
         values["wall_s"] = float(values["wall_s"])
         return cls(**values)
 
+    @classmethod
+    def concat(cls, parts: list[Demonstrations]) -> Demonstrations:
+        """One data set of several collections (rows in order; counts and wall-clock summed)."""
+        arrays: dict[str, Any] = {
+            f.name: np.concatenate([getattr(d, f.name) for d in parts])
+            for f in fields(cls)
+            if isinstance(getattr(parts[0], f.name), np.ndarray)
+        }
+        counts: dict[str, Any] = {
+            name: sum(getattr(d, name) for d in parts)
+            for name in ("episodes", "finished", "successes", "collisions", "wall_s")
+        }
+        return cls(**arrays, **counts)
+
     def summary(self) -> dict[str, Any]:
         return {
             "steps": len(self),
@@ -118,14 +138,18 @@ def collect(
     noise: float,
     seed: int,
     progress: Callable[[int], None] | None = None,
+    driver: Callable[[NDArray[np.float32]], NDArray[np.float32]] | None = None,
+    first_episode: int = 0,
 ) -> Demonstrations:
-    """Drive ``steps`` environment steps with ``baseline:<teacher>`` (whole episodes, the last one cut
-    short at ``steps``); episode ``i`` resets with ``teacher_seed(seed) + i``."""
+    """Drive ``steps`` environment steps (whole episodes, the last one cut short at ``steps``) and label
+    each state with ``baseline:<teacher>``'s action. The teacher drives, or ``driver`` (the student, for
+    DAgger) does; either way ``noise`` is added to the executed action. Episode ``i`` resets with
+    ``teacher_seed(seed) + first_episode + i``; ``rng`` of the noise is seeded with both."""
     o = env.obs_cfg  # the teacher is built for the env's observation (the planners ignore it)
     spec = f"baseline:{teacher}?k={o.k}&scan_sectors={o.scan_sectors}&perception={env.perception_name}"
     policy = load_policy(spec)
-    rng = np.random.default_rng(seed)
-    first = teacher_seed(seed)
+    rng = np.random.default_rng((seed, first_episode))
+    first = teacher_seed(seed) + first_episode
     size = int(env.observation_space.shape[0])  # type: ignore[index]
     obs_rows = np.zeros((steps, size), np.float32)
     next_rows = np.zeros((steps, size), np.float32)
@@ -137,8 +161,8 @@ def collect(
     t0 = time.perf_counter()
     n = episodes = finished = successes = collisions = 0
     while n < steps:
-        if episodes >= TEACHER_SEED_STRIDE:
-            raise ValueError(f"teacher_steps {steps} needs more than {TEACHER_SEED_STRIDE} episodes")
+        if first_episode + episodes >= TEACHER_SEED_STRIDE:
+            raise ValueError(f"the teacher's phase needs more than {TEACHER_SEED_STRIDE} episodes")
         obs, _ = env.reset(seed=first + episodes)
         bind_policy(policy, env)
         episodes += 1
@@ -147,7 +171,12 @@ def collect(
             a = np.asarray(policy.act(obs), np.float32)
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"teacher {teacher} gave a non-finite action {a.tolist()}")
-            exe = np.clip(a + rng.normal(0.0, noise, 2), -1.0, 1.0).astype(np.float32) if noise > 0 else a
+            drive = a if driver is None else np.asarray(driver(obs), np.float32)
+            exe = (
+                np.clip(drive + rng.normal(0.0, noise, 2), -1.0, 1.0).astype(np.float32)
+                if noise > 0
+                else drive
+            )
             nxt, r, term, trunc, info = env.step(exe)
             obs_rows[n], next_rows[n], executed[n], label[n] = obs, nxt, exe, a
             reward[n], terminated[n], truncated[n] = r, term, trunc
@@ -260,36 +289,101 @@ def warm_critic(model: Any, demos: Demonstrations, steps: int, batch_size: int, 
     return losses
 
 
-class FadingClone:
-    """One behaviour-cloning step on the actor per call, at a learning rate falling linearly from ``lr``
-    at step 0 to 0 at ``fade_steps`` environment steps (its own Adam optimiser, its own sampling RNG)."""
+class Guide:
+    """What a guided TD3 run holds on to: the teacher's labels and the schedule of their weight."""
 
     def __init__(
-        self, model: Any, demos: Demonstrations, lr: float, fade_steps: int, batch_size: int, seed: int
+        self, demos: Demonstrations, hold_steps: int, bc_weight: float, fade_steps: int, seed: int
     ) -> None:
-        import torch
-
-        self.model, self.lr, self.fade_steps, self.batch_size = model, lr, fade_steps, batch_size
         self.data = _tensors(demos)
         self.n = len(demos)
+        self.hold_steps, self.bc_weight, self.fade_steps = hold_steps, bc_weight, fade_steps
         self.rng = np.random.default_rng(seed + 2)
-        self.optimizer = torch.optim.Adam(model.actor.parameters(), lr=lr)
 
-    def rate(self, timesteps: int) -> float:
-        return self.lr * max(0.0, 1.0 - timesteps / self.fade_steps) if self.fade_steps > 0 else 0.0
+    def holding(self, timesteps: int) -> bool:
+        """True while the actor is held (only the critic learns)."""
+        return timesteps < self.hold_steps
 
-    def step(self, timesteps: int) -> float | None:
-        """One step at the rate for ``timesteps``; returns its loss, or None once faded out."""
+    def weight(self, timesteps: int) -> float:
+        """The cloning term's weight: ``bc_weight`` at step 0, falling linearly to 0 at ``fade_steps``."""
+        if self.fade_steps <= 0:
+            return 0.0
+        return self.bc_weight * max(0.0, 1.0 - timesteps / self.fade_steps)
+
+    def clone_loss(self, actor: Any, batch_size: int) -> Any:
+        """The actor's mean squared error to the teacher's labels on a random batch of the data set."""
         import torch
 
-        rate = self.rate(timesteps)
-        if rate <= 0.0:
-            return None
-        for group in self.optimizer.param_groups:
-            group["lr"] = rate
-        idx = torch.as_tensor(self.rng.integers(0, self.n, self.batch_size))
-        loss = torch.nn.functional.mse_loss(self.model.actor(self.data["obs"][idx]), self.data["label"][idx])
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
-        return float(loss.detach())
+        idx = torch.as_tensor(self.rng.integers(0, self.n, batch_size))
+        return torch.nn.functional.mse_loss(actor(self.data["obs"][idx]), self.data["label"][idx])
+
+
+def guided_td3_class() -> type:
+    """Stable-Baselines3's TD3 with the teacher's guide in its update (``model.guide``; None: plain TD3).
+
+    The update is TD3's (Fujimoto et al., 2018): each gradient step regresses both critics on
+    ``r + gamma * (1 - done) * min_i Q'_i(s', clip(pi'(s') + clip(eps)))``; every ``policy_delay`` steps
+    the target critics move by ``tau`` and, unless the guide holds the actor, the actor descends
+    ``-Q_1(s, pi(s)) / mean|Q_1| + w(t) * |pi(s_T) - a_T|^2`` (``s_T, a_T``: the teacher's labels) and its
+    target moves by ``tau``."""
+    import torch
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.utils import polyak_update
+
+    class GuidedTD3(TD3):  # type: ignore[misc]
+        guide: Guide | None = None
+
+        def _excluded_save_params(self) -> list[str]:
+            # the guide is rebuilt from demonstrations.npz on resume, not pickled into every checkpoint
+            return [*super()._excluded_save_params(), "guide"]
+
+        def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+            guide = self.guide
+            if guide is None:
+                super().train(gradient_steps, batch_size)
+                return
+            mse = torch.nn.functional.mse_loss
+            self.policy.set_training_mode(True)
+            self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+            critic_losses, actor_losses, clone_losses = [], [], []
+            for _ in range(gradient_steps):
+                self._n_updates += 1
+                assert self.replay_buffer is not None
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+                with torch.no_grad():
+                    eps = torch.randn_like(data.actions) * self.target_policy_noise
+                    eps = eps.clamp(-self.target_noise_clip, self.target_noise_clip)
+                    next_action = (self.actor_target(data.next_observations) + eps).clamp(-1.0, 1.0)
+                    q_next = torch.cat(self.critic_target(data.next_observations, next_action), dim=1)
+                    q_next = torch.min(q_next, dim=1, keepdim=True).values
+                    y = data.rewards + (1.0 - data.dones) * self.gamma * q_next
+                critic_loss = sum(mse(q, y) for q in self.critic(data.observations, data.actions))
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()  # type: ignore[union-attr]
+                self.critic.optimizer.step()
+                critic_losses.append(float(critic_loss.detach()))  # type: ignore[union-attr]
+                if self._n_updates % self.policy_delay != 0:
+                    continue
+                if not guide.holding(self.num_timesteps):
+                    q = self.critic.q1_forward(data.observations, self.actor(data.observations))
+                    actor_loss = -q.mean() / q.abs().mean().detach().clamp_min(1e-6)
+                    w = guide.weight(self.num_timesteps)
+                    if w > 0.0:
+                        clone_loss = guide.clone_loss(self.actor, batch_size)
+                        actor_loss = actor_loss + w * clone_loss
+                        clone_losses.append(float(clone_loss.detach()))
+                    self.actor.optimizer.zero_grad()
+                    actor_loss.backward()
+                    self.actor.optimizer.step()
+                    actor_losses.append(float(actor_loss.detach()))
+                    polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+            self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+            if actor_losses:
+                self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+            if clone_losses:
+                self.logger.record("teacher/clone_loss", float(np.mean(clone_losses)))
+            self.logger.record("teacher/holding", float(guide.holding(self.num_timesteps)))
+
+    return GuidedTD3

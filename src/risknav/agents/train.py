@@ -26,10 +26,11 @@ import numpy as np
 
 from risknav.agents.imitation import (
     Demonstrations,
-    FadingClone,
+    Guide,
     clone,
     collect,
     fill_replay_buffer,
+    guided_td3_class,
     warm_critic,
 )
 from risknav.agents.policy import ObservationSpec
@@ -106,17 +107,26 @@ class TrainConfig:
     eval_max_steps: int = 600
     checkpoint_every_steps: int = 50_000
     teacher: str = ""
-    """Warm start from a teacher (a ``baseline:`` name such as ``"range-mpc"``; empty: none): demonstrations,
-    behaviour cloning, a critic warm-up and a fading cloning pull (``risknav.agents.imitation``)."""
+    """Warm start from a teacher (a ``baseline:`` name such as ``"range-mpc"``; empty: none):
+    demonstrations, cloning, DAgger, a critic warm-up, then a held and guided actor
+    (``risknav.agents.imitation``)."""
     teacher_steps: int = 50_000
     """Environment steps the teacher drives (in the mix of the curriculum's last phase)."""
     teacher_noise: float = 0.1
-    """Standard deviation of the Gaussian noise added to the teacher's executed action."""
+    """Standard deviation of the Gaussian noise added to every executed action of the teacher's phase."""
+    teacher_rounds: int = 0
+    """DAgger rounds: the cloned actor drives ``teacher_round_steps`` steps, the teacher labels them."""
+    teacher_round_steps: int = 25_000
     teacher_bc_steps: int = 20_000
-    teacher_critic_steps: int = 10_000
-    teacher_fade_steps: int = 100_000
-    """TD3 environment steps over which the cloning pull falls to 0 (0: no pull)."""
+    """Cloning steps after the demonstrations and after each DAgger round."""
     teacher_lr: float = 3e-4
+    """The cloning optimiser's learning rate."""
+    teacher_critic_steps: int = 10_000
+    teacher_hold_steps: int = 0
+    """TD3 environment steps during which the actor is held (only the critic learns)."""
+    teacher_bc_weight: float = 1.0
+    """Weight of the cloning term in the actor's loss at step 0 (falls to 0 at ``teacher_fade_steps``)."""
+    teacher_fade_steps: int = 100_000
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.batch_size < 1:
@@ -156,13 +166,23 @@ class TrainConfig:
             raise ValueError(f"teacher must be a baseline name ({known}), got {self.teacher!r}")
         if self.teacher_steps < self.n_envs:
             raise ValueError(f"teacher_steps must be >= n_envs ({self.n_envs}), got {self.teacher_steps}")
-        counts = (self.teacher_bc_steps, self.teacher_critic_steps, self.teacher_fade_steps)
-        if min(counts) < 0:
-            raise ValueError("teacher_bc_steps, teacher_critic_steps and teacher_fade_steps must be >= 0")
+        counts = {
+            "teacher_rounds": self.teacher_rounds,
+            "teacher_round_steps": self.teacher_round_steps,
+            "teacher_bc_steps": self.teacher_bc_steps,
+            "teacher_critic_steps": self.teacher_critic_steps,
+            "teacher_hold_steps": self.teacher_hold_steps,
+            "teacher_fade_steps": self.teacher_fade_steps,
+        }
+        for name, value in counts.items():
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
         if not 0.0 <= self.teacher_noise <= 1.0:
             raise ValueError(f"teacher_noise must lie in [0, 1], got {self.teacher_noise}")
         if not self.teacher_lr > 0.0:
             raise ValueError(f"teacher_lr must be > 0, got {self.teacher_lr}")
+        if not 0.0 <= self.teacher_bc_weight < float("inf"):
+            raise ValueError(f"teacher_bc_weight must be finite and >= 0, got {self.teacher_bc_weight}")
         from risknav.agents.imitation import teacher_seed
 
         teacher_seed(self.seed)
@@ -422,10 +442,8 @@ def _callback_class() -> type:
             run_dir: Path,
             start_wall: float,
             wall_before: float = 0.0,
-            fading: FadingClone | None = None,
         ) -> None:
             super().__init__()
-            self.fading = fading  # the teacher's cloning pull, one step per learner step while it lasts
             self.cfg, self.run_dir, self.start_wall = cfg, run_dir, start_wall
             self.wall_before = wall_before  # seconds a resumed run had trained up to its checkpoint
             self.next_eval = cfg.eval_every_steps
@@ -478,12 +496,6 @@ def _callback_class() -> type:
                 if info.get("outcome") in ("success", "collision", "timeout"):
                     self.outcomes.append(info["outcome"])
             self.bar.update(self.model.n_envs)
-            if self.fading is not None:
-                loss = self.fading.step(self.num_timesteps)
-                if loss is None:
-                    self.fading = None
-                else:
-                    self.logger.record_mean("teacher/clone_loss", loss)
             if self.phase is not None:
                 self._follow_curriculum()
             if self.num_timesteps >= self.next_eval:
@@ -554,45 +566,67 @@ def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any
 
 def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
     """The teacher's phase of a fresh run (``risknav.agents.imitation``): demonstrations in the training
-    mix of the curriculum's last phase, saved to ``demonstrations.npz``; behaviour cloning; the critic's
-    warm-up; the demonstrations into the replay buffer; the cloned actor validated as step 0
-    (``checkpoints/policy_0.npz``). Writes ``teacher.json`` (counts, losses, wall-clock)."""
+    mix of the curriculum's last phase, cloning, ``teacher_rounds`` DAgger rounds (each cloned actor
+    validated, as ``teacher.json`` records), the data set saved to ``demonstrations.npz``, the critic's
+    warm-up and the data set into the replay buffer; the last cloned actor is validated as step 0
+    (``checkpoints/policy_0.npz``, row 0 of ``validation.csv``)."""
     from tqdm import tqdm
 
     t0 = time.time()
     env = make_env(cfg)
     if cfg.mixed:
         env.set_mix_weights(cfg.weights_at(cfg.total_steps))
-    with tqdm(
-        total=cfg.teacher_steps, unit="step", desc=f"teacher {cfg.teacher}", file=sys.stderr, mininterval=2.0
-    ) as bar:
-        demos = collect(env, cfg.teacher, cfg.teacher_steps, cfg.teacher_noise, cfg.seed, bar.update)
+    rounds: list[dict[str, Any]] = []
+    parts: list[Demonstrations] = []
+    episodes = 0
+    for r in range(cfg.teacher_rounds + 1):
+        steps = cfg.teacher_steps if r == 0 else cfg.teacher_round_steps
+        driver = None
+        if r > 0:
+            driver = MlpPolicy(actor_weights(model), cfg.observation, f"student-{r}", {}).act
+        who = cfg.teacher if r == 0 else f"DAgger round {r}"
+        with tqdm(total=steps, unit="step", desc=who, file=sys.stderr, mininterval=2.0) as bar:
+            part = collect(env, cfg.teacher, steps, cfg.teacher_noise, cfg.seed, bar.update, driver, episodes)
+        episodes += part.episodes
+        parts.append(part)
+        demos = Demonstrations.concat(parts)
+        t1 = time.time()
+        loss = clone(model, demos, cfg.teacher_bc_steps, cfg.batch_size, cfg.teacher_lr, cfg.seed + r)
+        cloned = MlpPolicy(actor_weights(model), cfg.observation, "cloned", {})
+        t2 = time.time()
+        score = validate(cloned, cfg)["score"]
+        rounds.append(
+            {
+                "round": r,
+                "driver": "teacher" if r == 0 else "student",
+                "collected": part.summary(),
+                "data_steps": len(demos),
+                "clone_loss": loss,
+                "clone_s": round(t2 - t1, 1),
+                "validation_score": score,
+            }
+        )
+        sys.stderr.write(
+            f"{who}: driver success {part.summary()['success_rate']:.2f}; cloned on {len(demos)} steps"
+            + (f", loss {loss[0]:.3f} -> {loss[-1]:.3f}" if loss else "")
+            + f"; validation score {score:.2f}\n"
+        )
     demos.save(run_dir / "demonstrations.npz")
-    t1 = time.time()
-    clone_loss = clone(model, demos, cfg.teacher_bc_steps, cfg.batch_size, cfg.teacher_lr, cfg.seed)
-    t2 = time.time()
-    critic_loss = warm_critic(model, demos, cfg.teacher_critic_steps, cfg.batch_size, cfg.seed)
     t3 = time.time()
+    critic_loss = warm_critic(model, demos, cfg.teacher_critic_steps, cfg.batch_size, cfg.seed)
+    critic_s = time.time() - t3
     fill_replay_buffer(model, demos)
     result, _, _ = record_validation(model, cfg, run_dir, 0, time.time() - t0, 0.0, -1.0)
     summary = {
         "teacher": cfg.teacher,
+        "rounds": rounds,
         "demonstrations": demos.summary(),
-        "clone_loss": clone_loss,
         "critic_loss": critic_loss,
-        "collect_s": round(t1 - t0, 1),
-        "clone_s": round(t2 - t1, 1),
-        "critic_s": round(t3 - t2, 1),
+        "critic_s": round(critic_s, 1),
         "total_s": round(time.time() - t0, 1),
         "validation": result,
     }
     (run_dir / "teacher.json").write_text(json.dumps(summary, indent=2))
-    sys.stderr.write(
-        f"teacher {cfg.teacher}: {demos.episodes} episodes, success {demos.summary()['success_rate']:.2f}; "
-        + (f"clone loss {clone_loss[0]:.3f} -> {clone_loss[-1]:.3f}; " if clone_loss else "")
-        + "cloned actor validation "
-        f"score {result['score']:.2f}\n"
-    )
     return demos
 
 
@@ -647,13 +681,14 @@ def train(
         pass
     logger = configure(str(run_dir / "logs"), formats)
     ckpt = run_dir / "checkpoints" / "latest_model.zip"
+    algorithm: Any = guided_td3_class() if cfg.teacher else TD3
     if resume is not None and ckpt.is_file():
-        model = TD3.load(str(ckpt), env=venv, device="cpu")
+        model = algorithm.load(str(ckpt), env=venv, device="cpu")
         model.load_replay_buffer(run_dir / "checkpoints" / "latest_replay.pkl")
         reset = False
     else:
         n_actions = 2  # (v, w)
-        model = TD3(
+        model = algorithm(
             "MlpPolicy",
             venv,
             learning_rate=cfg.learning_rate,
@@ -680,20 +715,17 @@ def train(
     model.set_logger(logger)
     start = time.time()
     wall_before = 0.0 if reset else checkpoint_wall_s(run_dir)
-    fading = None
     if cfg.teacher:
-        demos_path = run_dir / "demonstrations.npz"
         if reset:
             demos = teach(model, cfg, run_dir)
             wall_before = time.time() - start  # the teacher's phase counts towards the run's cost
             start = time.time()
         else:
-            demos = Demonstrations.load(demos_path)
-        if cfg.teacher_fade_steps > 0 and model.num_timesteps < cfg.teacher_fade_steps:
-            fading = FadingClone(
-                model, demos, cfg.teacher_lr, cfg.teacher_fade_steps, cfg.batch_size, cfg.seed
-            )
-    callback = _callback_class()(cfg, run_dir, start, wall_before, fading)
+            demos = Demonstrations.load(run_dir / "demonstrations.npz")
+        model.guide = Guide(
+            demos, cfg.teacher_hold_steps, cfg.teacher_bc_weight, cfg.teacher_fade_steps, cfg.seed
+        )
+    callback = _callback_class()(cfg, run_dir, start, wall_before)
     remaining = cfg.total_steps - (0 if reset else model.num_timesteps)
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=reset, log_interval=10)
