@@ -166,8 +166,9 @@ def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(t
     )
 
 
-def test_teacher_recipe_loads_and_demonstrates_in_its_mix() -> None:
-    cfg = load_train_config(CONFIGS / "crowd-v14.toml")
+@pytest.mark.parametrize("recipe", ["crowd-v14.toml", "crowd-v15.toml"])
+def test_teacher_recipe_loads_and_demonstrates_in_its_mix(recipe: str) -> None:
+    cfg = load_train_config(CONFIGS / recipe)
     assert cfg.teacher == "range-mpc" and cfg.teacher_steps >= 50_000
     env = make_env(cfg)
     env.set_mix_weights(cfg.weights_at(cfg.total_steps))
