@@ -187,3 +187,18 @@ def test_a_held_actor_does_not_move(tmp_path: Path) -> None:
         _weights(released / "checkpoints" / "policy_0.npz"), _weights(released / "final.npz"), strict=True
     )
     assert any(not np.array_equal(x, y) for x, y in moved)
+
+
+def test_a_taught_run_resumes_with_its_guide(tmp_path: Path) -> None:
+    import zipfile
+
+    cfg = TrainConfig(**{**TINY, "checkpoint_every_steps": 300})
+    run = train(cfg, runs_dir=tmp_path)
+    with zipfile.ZipFile(run / "checkpoints" / "latest_model.zip") as z:
+        assert "guide" not in z.read("data").decode()  # rebuilt from demonstrations.npz, not pickled
+    resumed = train(cfg, resume=run, total_steps=500)
+    assert resumed == run
+    rows = list(csv.DictReader((run / "validation.csv").open()))
+    assert [int(r["timesteps"]) for r in rows] == [0, 300]  # the teacher's phase was not run again
+    assert json.loads((run / "teacher.json").read_text())["demonstrations"]["steps"] == 260
+    assert load_policy_file(run / "final.npz").meta["timesteps"] == 500
