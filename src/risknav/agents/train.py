@@ -8,6 +8,8 @@ training scenarios on validation seeds, never a test suite: docs/design.md, "Tra
 A run folder ``runs/{scenario or "mix"}__{exp}__{seed}__{time}/`` holds the resolved config, the git commit,
 package versions, logs (CSV, TensorBoard when installed), periodic validation results, checkpoints for
 resuming after a kill, and the exported policies (``policy.npz`` = best on validation, ``final.npz``).
+A run with a ``teacher`` also holds ``demonstrations.npz`` and ``teacher.json``
+(``risknav.agents.imitation``).
 """
 
 from __future__ import annotations
