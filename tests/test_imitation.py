@@ -152,6 +152,9 @@ def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(t
     assert summary["teacher"] == "range-mpc" and summary["demonstrations"]["steps"] == 260
     assert [r["driver"] for r in summary["rounds"]] == ["teacher", "student"]
     assert summary["rounds"][0]["clone_loss"][-1] < summary["rounds"][0]["clone_loss"][0]
+    # every round's cloned actor has its validation score; the last one's is step 0's row
+    assert all(0.0 <= r["validation_score"] <= 1.0 for r in summary["rounds"])
+    assert summary["rounds"][-1]["validation_score"] == summary["validation"]["score"]
     rows = list(csv.DictReader((a / "validation.csv").open()))
     assert [int(r["timesteps"]) for r in rows] == [0, 300]
     assert float(rows[0]["wall_s"]) > 0 and float(rows[1]["wall_s"]) > float(rows[0]["wall_s"])

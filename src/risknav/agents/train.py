@@ -594,9 +594,7 @@ def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
         demos = Demonstrations.concat(parts)
         t1 = time.time()
         loss = clone(model, demos, cfg.teacher_bc_steps, cfg.batch_size, cfg.teacher_lr, cfg.seed + r)
-        cloned = MlpPolicy(actor_weights(model), cfg.observation, "cloned", {})
         t2 = time.time()
-        score = validate(cloned, cfg)["score"]
         rounds.append(
             {
                 "round": r,
@@ -605,20 +603,26 @@ def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
                 "data_steps": len(demos),
                 "clone_loss": loss,
                 "clone_s": round(t2 - t1, 1),
-                "validation_score": score,
             }
         )
-        sys.stderr.write(
-            f"{who}: driver success {part.summary()['success_rate']:.2f}; cloned on {len(demos)} steps"
-            + (f", loss {loss[0]:.3f} -> {loss[-1]:.3f}" if loss else "")
-            + f"; validation score {score:.2f}\n"
-        )
+        message = f"{who}: driver success {part.summary()['success_rate']:.2f}; cloned on {len(demos)} steps"
+        if loss:
+            message += f", loss {loss[0]:.3f} -> {loss[-1]:.3f}"
+        if r < cfg.teacher_rounds:  # the last cloned actor is validated below, as step 0
+            rounds[-1]["validation_score"] = validate(
+                MlpPolicy(actor_weights(model), cfg.observation, "cloned", {}), cfg
+            )["score"]
+            message += f"; validation score {rounds[-1]['validation_score']:.2f}"
+        sys.stderr.write(message + "\n")
     demos.save(run_dir / "demonstrations.npz")
     t3 = time.time()
     critic_loss = warm_critic(model, demos, cfg.teacher_critic_steps, cfg.batch_size, cfg.seed)
     critic_s = time.time() - t3
     fill_replay_buffer(model, demos)
+    # the critic's warm-up leaves the actor as the last round cloned it: this is that actor's score
     result, _, _ = record_validation(model, cfg, run_dir, 0, time.time() - t0, 0.0, -1.0)
+    rounds[-1]["validation_score"] = result["score"]
+    sys.stderr.write(f"cloned actor (step 0): validation score {result['score']:.2f}\n")
     summary = {
         "teacher": cfg.teacher,
         "rounds": rounds,
