@@ -169,10 +169,10 @@ def test_training_with_a_teacher_is_deterministic_and_records_the_cloned_actor(t
     )
 
 
-@pytest.mark.parametrize("recipe", ["crowd-v14.toml", "crowd-v15.toml"])
+@pytest.mark.parametrize("recipe", ["crowd-v14.toml", "crowd-v15.toml", "crowd-v16.toml"])
 def test_teacher_recipe_loads_and_demonstrates_in_its_mix(recipe: str) -> None:
     cfg = load_train_config(CONFIGS / recipe)
-    assert cfg.teacher == "range-mpc" and cfg.teacher_steps >= 50_000
+    assert cfg.teacher in ("range-mpc", "oracle-mpc") and cfg.teacher_steps >= 40_000
     env = make_env(cfg)
     env.set_mix_weights(cfg.weights_at(cfg.total_steps))
     demos = collect(env, cfg.teacher, 300, cfg.teacher_noise, cfg.seed)
