@@ -257,35 +257,50 @@ def clone(
     return losses
 
 
-def warm_critic(model: Any, demos: Demonstrations, steps: int, batch_size: int, seed: int) -> list[float]:
-    """TD3's critic regression on the demonstrations with the actor fixed; returns the loss every 100
-    steps. Target: ``r + gamma * (1 - terminated) * min_i Q'_i(s', clip(pi'(s') + clip(eps)))``."""
+def critic_step(
+    model: Any, obs: Any, actions: Any, rewards: Any, not_done: Any, next_obs: Any, eps: Any
+) -> float:
+    """One step of TD3's critic regression on a batch (``eps``: the target-policy noise, before its clip);
+    returns the loss. Target: ``r + gamma * not_done * min_i Q'_i(s', clip(pi'(s') + clip(eps)))``."""
     import torch
+
+    with torch.no_grad():
+        eps = eps.clamp(-model.target_noise_clip, model.target_noise_clip)
+        next_action = (model.actor_target(next_obs) + eps).clamp(-1.0, 1.0)
+        q_next = torch.min(torch.cat(model.critic_target(next_obs, next_action), dim=1), dim=1, keepdim=True)
+        y = rewards + model.gamma * not_done * q_next.values
+    loss = sum(torch.nn.functional.mse_loss(q, y) for q in model.critic(obs, actions))
+    model.critic.optimizer.zero_grad()
+    loss.backward()  # type: ignore[union-attr]
+    model.critic.optimizer.step()
+    return float(loss.detach())  # type: ignore[union-attr]
+
+
+def warm_critic(model: Any, demos: Demonstrations, steps: int, batch_size: int, seed: int) -> list[float]:
+    """:func:`critic_step` on the demonstrations with the actor fixed, the target critics following by
+    ``tau`` each step; returns the loss every 100 steps."""
+    import torch
+    from stable_baselines3.common.utils import polyak_update
 
     data = _tensors(demos)
     rng = np.random.default_rng(seed + 1)
     generator = torch.Generator().manual_seed(seed)
-    critic, target = model.critic, model.critic_target
     losses: list[float] = []
     for step in range(steps):
         idx = torch.as_tensor(rng.integers(0, len(demos), batch_size))
-        with torch.no_grad():
-            next_obs = data["next_obs"][idx]
-            eps = torch.randn(batch_size, 2, generator=generator) * model.target_policy_noise
-            eps = eps.clamp(-model.target_noise_clip, model.target_noise_clip)
-            next_action = (model.actor_target(next_obs) + eps).clamp(-1.0, 1.0)
-            q_next = torch.min(torch.cat(target(next_obs, next_action), dim=1), dim=1, keepdim=True).values
-            y = data["reward"][idx] + model.gamma * (1.0 - data["terminated"][idx]) * q_next
-        qs = critic(data["obs"][idx], data["executed"][idx])
-        loss = sum(torch.nn.functional.mse_loss(q, y) for q in qs)
-        critic.optimizer.zero_grad()
-        loss.backward()  # type: ignore[union-attr]
-        critic.optimizer.step()
-        with torch.no_grad():
-            for p, p_target in zip(critic.parameters(), target.parameters(), strict=True):
-                p_target.mul_(1.0 - model.tau).add_(p, alpha=model.tau)
+        eps = torch.randn(batch_size, 2, generator=generator) * model.target_policy_noise
+        loss = critic_step(
+            model,
+            data["obs"][idx],
+            data["executed"][idx],
+            data["reward"][idx],
+            1.0 - data["terminated"][idx],
+            data["next_obs"][idx],
+            eps,
+        )
+        polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
         if step % 100 == 0 or step == steps - 1:
-            losses.append(float(loss.detach()))  # type: ignore[union-attr]
+            losses.append(loss)
     return losses
 
 
@@ -321,9 +336,10 @@ class Guide:
 def guided_td3_class() -> type:
     """Stable-Baselines3's TD3 with the teacher's guide in its update (``model.guide``; None: plain TD3).
 
-    The update is TD3's (Fujimoto et al., 2018): each gradient step regresses both critics on
-    ``r + gamma * (1 - done) * min_i Q'_i(s', clip(pi'(s') + clip(eps)))``; every ``policy_delay`` steps
-    the target critics move by ``tau`` and, unless the guide holds the actor, the actor descends
+    The update is TD3's (Fujimoto et al., 2018): each gradient step is a :func:`critic_step`, regressing
+    both critics on ``r + gamma * (1 - done) * min_i Q'_i(s', clip(pi'(s') + clip(eps)))``; every
+    ``policy_delay`` steps the target critics move by ``tau`` and, unless the guide holds the actor, the
+    actor descends
     ``-Q_1(s, pi(s)) / mean|Q_1| + w(t) * |pi(s_T) - a_T|^2`` (``s_T, a_T``: the teacher's labels) and its
     target moves by ``tau``."""
     import torch
@@ -342,7 +358,6 @@ def guided_td3_class() -> type:
             if guide is None:
                 super().train(gradient_steps, batch_size)
                 return
-            mse = torch.nn.functional.mse_loss
             self.policy.set_training_mode(True)
             self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
             critic_losses, actor_losses, clone_losses = [], [], []
@@ -350,18 +365,18 @@ def guided_td3_class() -> type:
                 self._n_updates += 1
                 assert self.replay_buffer is not None
                 data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-                with torch.no_grad():
-                    eps = torch.randn_like(data.actions) * self.target_policy_noise
-                    eps = eps.clamp(-self.target_noise_clip, self.target_noise_clip)
-                    next_action = (self.actor_target(data.next_observations) + eps).clamp(-1.0, 1.0)
-                    q_next = torch.cat(self.critic_target(data.next_observations, next_action), dim=1)
-                    q_next = torch.min(q_next, dim=1, keepdim=True).values
-                    y = data.rewards + (1.0 - data.dones) * self.gamma * q_next
-                critic_loss = sum(mse(q, y) for q in self.critic(data.observations, data.actions))
-                self.critic.optimizer.zero_grad()
-                critic_loss.backward()  # type: ignore[union-attr]
-                self.critic.optimizer.step()
-                critic_losses.append(float(critic_loss.detach()))  # type: ignore[union-attr]
+                eps = torch.randn_like(data.actions) * self.target_policy_noise
+                critic_losses.append(
+                    critic_step(
+                        self,
+                        data.observations,
+                        data.actions,
+                        data.rewards,
+                        1.0 - data.dones,
+                        data.next_observations,
+                        eps,
+                    )
+                )
                 if self._n_updates % self.policy_delay != 0:
                     continue
                 if not guide.holding(self.num_timesteps):
