@@ -24,6 +24,7 @@ from risknav.sim.generator import (
     generated_scenario,
     preset_params,
     room_by_name,
+    room_prefix,
 )
 from risknav.sim.scenario import REACTIVE_MOTIONS, Scenario, scenario_from_dict, scenario_to_toml
 from risknav.sim.scenarios import SUITES, get_scenario
@@ -271,3 +272,30 @@ def test_blind_intercept_rooms_walk_pedestrians_into_a_robot_that_drives_straigh
     # go-to-goal ignores the crowd: the aimed pedestrians walk into it, the ordinary ones mostly not
     assert outcomes["generated-intercept-blind"] >= 8 > outcomes["generated-reactive"]
     assert p.unaware_probability == 1.0
+
+
+@pytest.mark.parametrize(
+    ("preset", "layout", "count"),
+    [
+        ("generated-corridor-blind", "corridor", (3, 10)),
+        ("generated-crowd-blind", "open", (8, 16)),
+    ],
+)
+def test_blind_validation_presets_are_person_sized_walkers_who_ignore_the_robot(
+    preset: str, layout: str, count: tuple[int, int]
+) -> None:
+    p = preset_params(preset)
+    sizes = []
+    for seed in range(900000, 900016):
+        room = generated_scenario(seed, p, room_prefix(preset))
+        assert f"({layout})" in room.description and room.replay is None
+        assert all(o.motion in REACTIVE_MOTIONS and o.robot_awareness == 0.0 for o in room.obstacles)
+        assert all(0.12 <= o.radius_m <= 0.25 and 0.1 <= o.speed_mps <= 0.3 for o in room.obstacles)
+        sizes.append(len(room.obstacles))
+        if layout == "corridor":  # two parallel walls, the robot's route along them
+            assert len(room.walls) == 2
+    assert min(sizes) >= count[0] and max(sizes) <= count[1] and len(set(sizes)) > 2
+    # rooms of a many-worded preset resolve by name, like every other room
+    name = f"{room_prefix(preset)}-900003"
+    assert room_by_name(name) == generated_scenario(900003, p, room_prefix(preset))
+    assert room_by_name("gen-no-such-preset-3") is None

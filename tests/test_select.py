@@ -68,3 +68,75 @@ def test_ship_installs_the_selected_policy_with_provenance(tmp_path: Path, monke
     assert main(["select", str(run), "--episodes", "1", "--workers", "1", "--ship", "demo"]) == 0
     assert json.loads((pretrained / "demo.json").read_text())["teacher"]["teacher"] == "range-mpc"
     assert main(["select", str(run), "--episodes", "1", "--ship", "Bad Name"]) == 2
+
+
+def _run_with_selected(run: Path, forward_bias: float, commit: str) -> None:
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "run.json").write_text(
+        json.dumps({"config": {"scenario": "empty"}, "git_commit": commit, "command": f"train {commit}"})
+    )
+    (run / "validation.csv").write_text(f"timesteps,score\n1000,{commit}\n")
+    _policy(run / "selected.npz", forward_bias)
+
+
+def test_pool_chooses_among_runs_on_one_validation_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.agents.policy as policy_mod
+    from risknav.agents.policy import load_policy
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    still, forward = tmp_path / "still", tmp_path / "forward"
+    _run_with_selected(still, -5.0, "aaa")  # stands still: never arrives
+    _run_with_selected(forward, 5.0, "bbb")  # drives straight on: arrives when nothing is in the way
+    _policy(pretrained / "old.npz", -5.0)
+    from dataclasses import replace
+
+    from risknav.sim.scenario import scenario_to_toml
+    from risknav.sim.scenarios import get_scenario
+
+    straight = tmp_path / "straight.toml"  # the goal straight ahead of the start, nothing in the way
+    room = replace(
+        get_scenario("empty"),
+        name="straight",
+        random_start_goal=False,
+        robot_start=(-1.0, 0.0),
+        goal=(1.0, 0.0),
+    )
+    straight.write_text(scenario_to_toml(room))
+    out = tmp_path / "pool"
+    args = ["select", "--pool", str(still), str(forward), "pretrained:old", "--out", str(out)]
+    args += ["--tests", str(straight), "generated-stream", "--rooms", "2", "--room-episodes", "1"]
+    assert main([*args, "--episodes", "4", "--workers", "1", "--ship", "best"]) == 0
+    summary = json.loads((out / "selection.json").read_text())
+    assert [c["source"] for c in summary["candidates"]] == [str(still), str(forward), "pretrained:old"]
+    assert summary["validation"] == ["gen-stream-900000", "gen-stream-900001", "straight"]
+    scores = {c["source"]: c["score"] for c in summary["candidates"]}
+    assert scores[str(forward)] > scores[str(still)] == scores["pretrained:old"] == 0.0
+    assert summary["selected"] == str(forward)
+    assert (out / "selected.npz").read_bytes() == (forward / "selected.npz").read_bytes()
+    meta = json.loads((pretrained / "best.json").read_text())  # the winner's own provenance, and the pool's
+    assert meta["git_commit"] == "bbb" and meta["command"] == "train bbb" and meta["source"] == str(forward)
+    assert meta["pool"]["selected"] == str(forward) and len(meta["pool"]["candidates"]) == 3
+    assert (pretrained / "best_validation.csv").read_text().endswith("1000,bbb\n")
+    assert load_policy("pretrained:best").observation.scan_sectors == 36
+
+
+def test_pool_refuses_bad_sources_and_test_scenarios(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"config": {"scenario": "empty"}}))
+    out = str(tmp_path / "pool")
+    cases = [
+        (["--pool", str(run), "--out", out], "has no selected.npz"),
+        (["--pool", "pretrained:no-such-policy", "--out", out], "no shipped policy"),
+        (["--pool", "pretrained:k1", "pretrained:k1", "--out", out], "named twice"),
+        (["--pool", str(tmp_path), "--out", out], "neither pretrained:NAME nor a run folder"),
+        (["--pool", "pretrained:k1"], "needs --out"),
+        (["--pool", "pretrained:k1", "--out", out, "--tests", "crossing-20"], "only evaluated"),
+        ([], "name a run folder"),
+    ]
+    for extra, message in cases:
+        assert main(["select", *extra, "--episodes", "1", "--workers", "1"]) == 2, extra
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], (extra, err)

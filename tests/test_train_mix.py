@@ -26,6 +26,7 @@ from risknav.agents.train import (
 from risknav.cli import main
 from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError
 from risknav.env import CrowdNavEnv
+from risknav.evaluation.select import POOL_VALIDATION
 from risknav.sim.generator import TRAINING_REPLAYS, GeneratorParams
 from risknav.sim.mix import TRAINING_ROOM_SEEDS, ScenarioMix, check_held_out, validation_set
 from risknav.sim.scenario import ReplaySpec, scenario_to_toml
@@ -333,7 +334,15 @@ def _test_files() -> set[str]:
     return files
 
 
-@pytest.mark.parametrize("config", [TrainConfig(scenarios=("generated",)), "crowd.toml"])
+@pytest.mark.parametrize(
+    "config",
+    [
+        TrainConfig(scenarios=("generated",)),
+        TrainConfig(validation=POOL_VALIDATION),
+        "crowd.toml",
+        "crowd-v17.toml",
+    ],
+)
 def test_validation_never_holds_a_test_scenario(config: TrainConfig | str) -> None:
     cfg = config if isinstance(config, TrainConfig) else load_train_config(CONFIGS / config)
     tests = {n for names in SUITES.values() for n in names}

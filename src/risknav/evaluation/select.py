@@ -11,6 +11,12 @@ disjoint from training (below 900,000) and from evaluation (1,000,000 onwards), 
   generator preset's rooms, each named scenario), then the worst group, then collisions.
 - A legacy single-scenario run is scored on the four paper tests (or ``--tests``) and its training
   crowd, ranked by the worst test success rate, then the mean, then collisions.
+
+``risknav select --pool SRC ... --out DIR`` chooses among runs instead: each source is a run folder (its
+``selected.npz``, chosen on its own validation set) or a shipped ``pretrained:NAME``, and all of them are
+scored on one validation set (``POOL_VALIDATION``, or ``--tests``), ranked as above. Since the spread
+between seeds of one recipe is larger than between recipes, a shipped policy is chosen this way among
+every seed trained, not taken from one run (docs/design.md, "Choosing among runs").
 """
 
 from __future__ import annotations
@@ -33,6 +39,20 @@ from risknav.sim.scenarios import PAPER_TESTS
 
 ROOM_EPISODES = 10
 """Default validation episodes per generated room (``--room-episodes``)."""
+POOL_VALIDATION = (
+    "generated",
+    "generated-reactive",
+    "generated-stream",
+    "train",
+    "train-fast",
+    "generated-intercept",
+    "generated-intercept-blind",
+    "generated-corridor-blind",
+    "generated-crowd-blind",
+)
+"""The validation set a pool of runs is ranked on (``--pool`` without ``--tests``): every generated preset
+a recipe trains on, the two blind presets that no recipe before v17 trained on, and the two training
+crowds on validation seeds; rooms from the default generator."""
 
 
 def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:
@@ -164,24 +184,120 @@ def _select_on_set(
     workers: int,
 ) -> dict[str, Any]:
     plan = validation_plan(cfg, names, rooms, episodes, room_episodes)
+    labelled = [(path.name, path) for path in cands]
+    summary = _rank_on_set(labelled, "checkpoint", plan, workers, episodes, room_episodes, run_dir)
+    return summary
+
+
+def _rank_on_set(
+    candidates: list[tuple[str, Path]],
+    key: str,
+    plan: list[tuple[str, Scenario, int]],
+    workers: int,
+    episodes: int,
+    room_episodes: int,
+    out_dir: Path,
+) -> dict[str, Any]:
+    """Score ``(label, policy file)`` candidates on ``plan``, rank them (mean over groups, then the worst
+    group, then fewer collisions), copy the best to ``out_dir/selected.npz`` and write the summary (each
+    row's label under ``key``) to ``out_dir/selection.json``."""
     rows = []
-    for path in cands:
-        row = score_on_set(path, plan, workers)
+    for label, path in candidates:
+        row = {key: label, **score_on_set(path, plan, workers)}
         rows.append(row)
         groups = "  ".join(f"{g} {v:.3f}" for g, v in row["groups"].items())
-        print(f"{row['checkpoint']:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}")
+        print(f"{label:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}", flush=True)
     best = max(rows, key=lambda r: (r["score"], r["worst_group"], -r["collision_rate_sum"]))
-    shutil.copyfile(run_dir / "checkpoints" / best["checkpoint"], run_dir / "selected.npz")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(dict(candidates)[best[key]], out_dir / "selected.npz")
     summary = {
         "episodes_per_scenario": episodes,
         "episodes_per_room": room_episodes,
         "validation_seed": VALIDATION_SEED,
         "validation": sorted({s.name for _, s, _ in plan}),
-        "selected": best["checkpoint"],
+        "selected": best[key],
         "candidates": rows,
     }
-    (run_dir / "selection.json").write_text(json.dumps(summary, indent=1))
+    (out_dir / "selection.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def pool_source(spec: str) -> tuple[Path, dict[str, Any]]:
+    """A pool member's policy file and provenance: ``pretrained:NAME`` (its shipped file and JSON) or a run
+    folder (its ``selected.npz`` and ``run.json``)."""
+    from risknav.agents.policy import PRETRAINED_DIR
+
+    if spec.startswith("pretrained:"):
+        name = spec.split(":", 1)[1]
+        path = PRETRAINED_DIR / f"{name}.npz"
+        if not path.is_file():
+            raise ValueError(f"--pool: no shipped policy '{spec}'")
+        meta_file = PRETRAINED_DIR / f"{name}.json"
+        return path, (json.loads(meta_file.read_text()) if meta_file.is_file() else {})
+    run_dir = Path(spec)
+    if not (run_dir / "run.json").is_file():
+        raise ValueError(f"--pool: '{spec}' is neither pretrained:NAME nor a run folder with run.json")
+    if not (run_dir / "selected.npz").is_file():
+        raise ValueError(f"--pool: run '{spec}' has no selected.npz: run 'risknav select {spec}' first")
+    meta: dict[str, Any] = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text())}
+    for extra in ("selection", "teacher"):
+        if (run_dir / f"{extra}.json").is_file():
+            meta[extra] = json.loads((run_dir / f"{extra}.json").read_text())
+    return run_dir / "selected.npz", meta
+
+
+def select_pool(
+    sources: list[str],
+    out_dir: Path,
+    episodes: int,
+    workers: int,
+    names: tuple[str, ...] | None = None,
+    rooms: int = 16,
+    room_episodes: int = ROOM_EPISODES,
+) -> dict[str, Any]:
+    """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
+    (scores in ``out_dir/selection.json``)."""
+    if len(set(sources)) != len(sources):
+        raise ValueError("--pool: a source is named twice")
+    members = [(spec, *pool_source(spec)) for spec in sources]
+    plan = validation_plan(
+        TrainConfig(validation=names or POOL_VALIDATION), None, rooms, episodes, room_episodes
+    )
+    summary = _rank_on_set(
+        [(spec, path) for spec, path, _ in members], "source", plan, workers, episodes, room_episodes, out_dir
+    )
+    provenance = next(meta for spec, _, meta in members if spec == summary["selected"])
+    (out_dir / "provenance.json").write_text(
+        json.dumps({"source": summary["selected"], **provenance}, indent=1)
+    )
+    return summary
+
+
+def ship_pool(out_dir: Path, name: str, summary: dict[str, Any]) -> Path:
+    """Install a pool's winner as ``pretrained:NAME``: the winner's own provenance (command, commit,
+    config, its run's selection) with the pool's scores under ``pool``, and its validation curve."""
+    from risknav.agents.policy import PRETRAINED_DIR
+
+    _check_name(name)
+    source = summary["selected"]
+    provenance = json.loads((out_dir / "provenance.json").read_text())
+    curve = None
+    if source.startswith("pretrained:"):
+        curve = PRETRAINED_DIR / f"{source.split(':', 1)[1]}_validation.csv"
+    elif (Path(source) / "validation.csv").is_file():
+        curve = Path(source) / "validation.csv"
+    target = PRETRAINED_DIR / f"{name}.npz"
+    curve_text = curve.read_text() if curve is not None and curve.is_file() else None
+    shutil.copyfile(out_dir / "selected.npz", target)
+    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps({**provenance, "pool": summary}, indent=1))
+    if curve_text is not None:
+        (PRETRAINED_DIR / f"{name}_validation.csv").write_text(curve_text)
+    return target
+
+
+def _check_name(name: str) -> None:
+    if not re.fullmatch(r"[a-z0-9][a-z0-9_-]*", name):
+        raise ValueError(f"pretrained name must be lower-case letters, digits, '-' or '_', got {name!r}")
 
 
 def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
@@ -190,8 +306,7 @@ def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
     (``teacher.json``, when the run had one) and the validation curve."""
     from risknav.agents.policy import PRETRAINED_DIR
 
-    if not re.fullmatch(r"[a-z0-9][a-z0-9_-]*", name):
-        raise ValueError(f"pretrained name must be lower-case letters, digits, '-' or '_', got {name!r}")
+    _check_name(name)
     target = PRETRAINED_DIR / f"{name}.npz"
     shutil.copyfile(run_dir / "selected.npz", target)
     provenance = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text()), "selection": summary}
@@ -204,7 +319,15 @@ def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_dir", help="a run folder written by risknav train")
+    parser.add_argument("run_dir", nargs="?", help="a run folder written by risknav train")
+    parser.add_argument(
+        "--pool",
+        nargs="+",
+        metavar="SRC",
+        help="choose among runs instead: run folders (each its selected.npz) and pretrained:NAME policies, "
+        "all scored on one validation set (default: POOL_VALIDATION, 16 rooms per preset); needs --out",
+    )
+    parser.add_argument("--out", help="with --pool: the folder for selection.json and selected.npz")
     parser.add_argument("--episodes", type=int, default=50, help="validation episodes per scenario")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--min-steps", type=int, default=0, help="ignore checkpoints before this many steps")
@@ -231,6 +354,18 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
     tests = tuple(args.tests) if args.tests else None
+    if args.pool:
+        if args.run_dir or not args.out:
+            raise ValueError("--pool takes its sources instead of a run folder, and needs --out DIR")
+        out = Path(args.out)
+        rooms = 16 if args.rooms is None else args.rooms
+        summary = select_pool(args.pool, out, args.episodes, args.workers, tests, rooms, args.room_episodes)
+        print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
+        if args.ship:
+            print(f"shipped as pretrained:{args.ship} -> {ship_pool(out, args.ship, summary)}")
+        return 0
+    if not args.run_dir:
+        raise ValueError("name a run folder (or choose among runs with --pool SRC ... --out DIR)")
     summary = select(
         Path(args.run_dir), args.episodes, args.workers, args.min_steps, tests, args.rooms, args.room_episodes
     )

@@ -73,10 +73,37 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
         "unaware_probability": 1.0,
         "replay_probability": 0.0,
     },
+    # blind corridors: a 1.0-1.8 m corridor along an oblong room, 3-10 person-sized social-force and ORCA
+    # walkers who ignore the robot, half of them timed to meet it on its way; the kind of scene where
+    # the learned policies react too late (a validation preset: docs/design.md, "Choosing among runs")
+    "generated-corridor-blind": {
+        "arena_m": (4.0, 6.0),
+        "square_probability": 0.0,
+        "layout_weights": (0.0, 0.0, 1.0, 0.0),
+        "motion_weights": (0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+        "count": (3, 10),
+        "radius_m": (0.12, 0.25),
+        "speed_mps": (0.1, 0.3),
+        "intercept_probability": 0.5,
+        "unaware_probability": 1.0,
+        "replay_probability": 0.0,
+    },
+    # blind crowds: an open room of 8-16 person-sized walkers who avoid each other but not the robot, a
+    # third of them timed to cross its route (a validation preset, as above)
+    "generated-crowd-blind": {
+        "layout_weights": (1.0, 0.0, 0.0, 0.0),
+        "motion_weights": (0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+        "count": (8, 16),
+        "radius_m": (0.12, 0.25),
+        "speed_mps": (0.1, 0.3),
+        "intercept_probability": 0.3,
+        "unaware_probability": 1.0,
+        "replay_probability": 0.0,
+    },
 }
 """Named generator settings, each a set of overrides of the base :class:`GeneratorParams`; the rooms of
 preset ``generated-X`` are named ``gen-X-<seed>``."""
-ROOM_NAME = re.compile(r"gen(-[a-z]+)?-(\d+)")
+ROOM_NAME = re.compile(r"gen((?:-[a-z]+)*)-(\d+)")
 
 ROBOT_RADIUS_M = 0.105  # TurtleBot3 footprint (SPEC 1): the free-space grid is inflated by it
 GRID_M = 0.05
