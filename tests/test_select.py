@@ -140,3 +140,33 @@ def test_pool_refuses_bad_sources_and_test_scenarios(tmp_path: Path, capsys) -> 
         assert main(["select", *extra, "--episodes", "1", "--workers", "1"]) == 2, extra
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], (extra, err)
+
+
+def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+
+    scored: list[str] = []
+
+    def fake(path: Path, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
+        scored.append(path.parent.name)
+        score = 1.0 if path.parent.name == "b" else 0.5
+        return {"checkpoint": path.name, "groups": {"g": score}, "score": score, "worst_group": score,
+                "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = []
+    for name, bias in (("a", -5.0), ("b", 5.0), ("c", 1.0)):
+        _run_with_selected(tmp_path / name, bias, name)
+        runs.append(str(tmp_path / name))
+    out = tmp_path / "pool"
+    select_mod.select_pool(runs[:2], out, 1, 1, ("train",), 1, 1)
+    assert scored == ["a", "b"]
+    summary = select_mod.select_pool(
+        runs, out, 1, 1, ("train",), 1, 1
+    )  # a third run joins: only it is scored
+    assert scored == ["a", "b", "c"] and summary["selected"] == runs[1]
+    _policy(tmp_path / "b" / "selected.npz", 4.0)  # a changed file is scored again
+    select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1)
+    assert scored == ["a", "b", "c", "b"]
+    select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1)  # other episodes: everything again
+    assert scored[4:] == ["a", "b", "c"]

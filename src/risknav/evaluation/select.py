@@ -22,6 +22,7 @@ every seed trained, not taken from one run (docs/design.md, "Choosing among runs
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import re
 import shutil
@@ -200,13 +201,32 @@ def _rank_on_set(
 ) -> dict[str, Any]:
     """Score ``(label, policy file)`` candidates on ``plan``, rank them (mean over groups, then the worst
     group, then fewer collisions), copy the best to ``out_dir/selected.npz`` and write the summary (each
-    row's label under ``key``) to ``out_dir/selection.json``."""
+    row's label under ``key``) to ``out_dir/selection.json``. A candidate already scored there on the
+    same set and episodes, from a file with the same digest, keeps its row instead of being re-run (the
+    episodes are seeded, so the row would come out the same): a pool grows without rescoring."""
+    validation = sorted({s.name for _, s, _ in plan})
+    done: dict[tuple[str, str], dict[str, Any]] = {}
+    previous = out_dir / "selection.json"
+    if previous.is_file():
+        old = json.loads(previous.read_text())
+        if (old.get("validation"), old.get("episodes_per_scenario"), old.get("episodes_per_room")) == (
+            validation,
+            episodes,
+            room_episodes,
+        ):
+            done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     rows = []
     for label, path in candidates:
-        row = {key: label, **score_on_set(path, plan, workers)}
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        kept = done.get((label, digest))
+        row = kept or {key: label, **score_on_set(path, plan, workers), "sha256": digest}
         rows.append(row)
         groups = "  ".join(f"{g} {v:.3f}" for g, v in row["groups"].items())
-        print(f"{label:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}", flush=True)
+        note = "  (kept)" if kept else ""
+        print(
+            f"{label:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}{note}",
+            flush=True,
+        )
     best = max(rows, key=lambda r: (r["score"], r["worst_group"], -r["collision_rate_sum"]))
     out_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(dict(candidates)[best[key]], out_dir / "selected.npz")
@@ -214,7 +234,7 @@ def _rank_on_set(
         "episodes_per_scenario": episodes,
         "episodes_per_room": room_episodes,
         "validation_seed": VALIDATION_SEED,
-        "validation": sorted({s.name for _, s, _ in plan}),
+        "validation": validation,
         "selected": best[key],
         "candidates": rows,
     }
