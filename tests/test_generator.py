@@ -299,3 +299,22 @@ def test_blind_validation_presets_are_person_sized_walkers_who_ignore_the_robot(
     name = f"{room_prefix(preset)}-900003"
     assert room_by_name(name) == generated_scenario(900003, p, room_prefix(preset))
     assert room_by_name("gen-no-such-preset-3") is None
+
+
+def test_fast_validation_rooms_flow_along_across_or_against_the_route() -> None:
+    p = preset_params("generated-fast")
+    turns = Counter()
+    for seed in range(900000, 900040):
+        room = generated_scenario(seed, p, room_prefix("generated-fast"))
+        assert "(open)" in room.description and not room.walls and 4 <= len(room.obstacles) <= 14
+        bearing = math.atan2(room.goal[1] - room.robot_start[1], room.goal[0] - room.robot_start[0])
+        offsets = set()
+        for o in room.obstacles:
+            assert o.motion == "constant" and 0.2 - 1e-3 <= math.hypot(*o.velocity) <= 0.3 + 1e-3
+            off = math.atan2(o.velocity[1], o.velocity[0]) - bearing
+            quarter = round(off / (math.pi / 2)) % 4  # the flow: 0 ahead, 1 and 3 crossing, 2 towards
+            assert abs(math.remainder(off - quarter * math.pi / 2, 2 * math.pi)) <= p.flow_spread_rad + 1e-3
+            offsets.add(quarter)
+        assert len(offsets) == 1  # one flow per room
+        turns[offsets.pop()] += 1
+    assert set(turns) == {0, 1, 2, 3}, turns

@@ -48,12 +48,15 @@ POOL_VALIDATION = (
     "train-fast",
     "generated-intercept",
     "generated-intercept-blind",
+    "generated-fast",
     "generated-corridor-blind",
     "generated-crowd-blind",
 )
-"""The validation set a pool of runs is ranked on (``--pool`` without ``--tests``): every generated preset
-a recipe trains on, the two blind presets that no recipe before v17 trained on, and the two training
-crowds on validation seeds; rooms from the default generator."""
+"""The validation set a pool of runs is ranked on (``--pool`` without ``--tests``): the generated presets
+the recipes train on, a generated counterpart of each kind of crowd the targets name that they do not
+(``generated-fast`` for the v1 fast tests, ``generated-corridor-blind`` and ``generated-crowd-blind`` for
+the social suite's blind walkers), and the two training crowds on validation seeds; rooms from the
+default generator."""
 
 
 def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:

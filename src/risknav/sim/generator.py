@@ -73,6 +73,18 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
         "unaware_probability": 1.0,
         "replay_probability": 0.0,
     },
+    # the v1 tests' fast crowds in generated open rooms: 4-14 constant-velocity discs at 0.2-0.3 m/s
+    # (faster than the robot), all in one flow going the robot's way, towards it, or across its route (a
+    # validation preset: docs/design.md, "Choosing among runs")
+    "generated-fast": {
+        "layout_weights": (1.0, 0.0, 0.0, 0.0),
+        "motion_weights": (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        "speed_mps": (0.2, 0.3),
+        "count": (4, 14),
+        "flows": (1, 1),
+        "route_flows": True,
+        "replay_probability": 0.0,
+    },
     # blind corridors: a 1.0-1.8 m corridor along an oblong room, 3-10 person-sized social-force and ORCA
     # walkers who ignore the robot, half of them timed to meet it on its way; the kind of scene where
     # the learned policies react too late (a validation preset: docs/design.md, "Choosing among runs")
@@ -147,6 +159,10 @@ class GeneratorParams:
     ``flow_spread_rad`` of it) instead of its own direction. At ``(0, 0)`` nothing is drawn for it, so
     rooms are exactly those of a generator without the option."""
     flow_spread_rad: float = 0.3
+    route_flows: bool = False
+    """Draw each flow relative to the robot's route instead of ``U(-pi, pi)``: the start-goal bearing plus
+    one of 0 (the flow goes the robot's way: the paper's ``ahead``), pi (``towards``) or +-pi/2
+    (``crossing``), uniformly. Off by default, and then nothing is drawn for it."""
     intercept_probability: float = 0.0
     """Probability that a ``constant`` or reactive member is aimed at the robot's route: placed so that,
     moving at its speed in a random direction, it reaches a point of the straight start-goal line when a
@@ -296,7 +312,12 @@ def _attempt(rng: np.random.Generator, p: GeneratorParams, name: str) -> Scenari
     flows: tuple[float, ...] = ()
     if p.flows[1] > 0:
         n_flows = int(rng.integers(p.flows[0], p.flows[1] + 1))
-        flows = tuple(float(a) for a in rng.uniform(-math.pi, math.pi, n_flows))
+        if p.route_flows:
+            bearing = math.atan2(goal[1] - start[1], goal[0] - start[0])
+            turns = rng.integers(0, 4, n_flows)  # ahead, crossing left, towards, crossing right
+            flows = tuple(bearing + float(t) * math.pi / 2 for t in turns)
+        else:
+            flows = tuple(float(a) for a in rng.uniform(-math.pi, math.pi, n_flows))
     obstacles = _crowd(rng, p, grid, count, start, goal, flows)
     if obstacles is None:
         return None
