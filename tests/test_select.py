@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import save_policy_file
@@ -170,3 +171,34 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
     assert scored == ["a", "b", "c", "b"]
     select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1)  # other episodes: everything again
     assert scored[4:] == ["a", "b", "c"]
+
+
+def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+
+    calls: list[tuple[str, int]] = []
+    first = {"a": 0.5, "b": 1.0, "c": 0.1}  # the first round's scores; the final round reverses a and b
+    final = {"a": 0.9, "b": 0.6}
+
+    def fake(path: Path, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
+        name = path.parent.name
+        calls.append((name, len(plan)))
+        score = first[name] if len(plan) == 2 else final[name]  # 1 room + train, or 3 rooms + train
+        return {"checkpoint": path.name, "groups": {"g": score}, "score": score, "worst_group": score,
+                "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = []
+    for name in "abc":
+        _run_with_selected(tmp_path / name, 1.0, name)
+        runs.append(str(tmp_path / name))
+    out = tmp_path / "pool"
+    summary = select_mod.select_pool(runs, out, 2, 1, ("generated", "train"), 1, 1, finalists=2)
+    assert calls == [("a", 2), ("b", 2), ("c", 2), ("a", 4), ("b", 4)]
+    assert summary["selected"] == runs[0] and summary["episodes_per_scenario"] == 6  # 2 x (3 rooms / 1)
+    assert [c["source"] for c in summary["candidates"]] == runs[:2]
+    assert summary["first_round"]["selected"] == runs[1] and len(summary["first_round"]["candidates"]) == 3
+    assert (out / "selected.npz").read_bytes() == (tmp_path / "a" / "selected.npz").read_bytes()
+    assert json.loads((out / "provenance.json").read_text())["git_commit"] == "a"
+    with pytest.raises(ValueError, match="finalists"):
+        select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, finalists=-1)

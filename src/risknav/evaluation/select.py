@@ -230,7 +230,7 @@ def _rank_on_set(
             f"{label:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}{note}",
             flush=True,
         )
-    best = max(rows, key=lambda r: (r["score"], r["worst_group"], -r["collision_rate_sum"]))
+    best = max(rows, key=_rank_key)
     out_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(dict(candidates)[best[key]], out_dir / "selected.npz")
     summary = {
@@ -277,23 +277,58 @@ def select_pool(
     names: tuple[str, ...] | None = None,
     rooms: int = 16,
     room_episodes: int = ROOM_EPISODES,
+    finalists: int = 0,
+    final_rooms: int | None = None,
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
-    (scores in ``out_dir/selection.json``)."""
+    (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
+    again on ``final_rooms`` rooms per preset (default three times ``rooms``; named scenarios get their
+    episodes scaled alike) in ``out_dir/final/``, and the best of those wins: the first round only sorts
+    out the clearly worse, since its scores of the leaders lie within its noise."""
     if len(set(sources)) != len(sources):
         raise ValueError("--pool: a source is named twice")
+    if finalists < 0 or (final_rooms is not None and final_rooms < 1):
+        raise ValueError("--finalists must be >= 0 and --final-rooms >= 1")
     members = [(spec, *pool_source(spec)) for spec in sources]
-    plan = validation_plan(
-        TrainConfig(validation=names or POOL_VALIDATION), None, rooms, episodes, room_episodes
-    )
-    summary = _rank_on_set(
-        [(spec, path) for spec, path, _ in members], "source", plan, workers, episodes, room_episodes, out_dir
-    )
+    validation = TrainConfig(validation=names or POOL_VALIDATION)
+    plan = validation_plan(validation, None, rooms, episodes, room_episodes)
+    files = [(spec, path) for spec, path, _ in members]
+    summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir)
+    if 0 < finalists < len(members):
+        order = sorted(summary["candidates"], key=_rank_key, reverse=True)
+        chosen = {r["source"] for r in order[:finalists]}
+        wide = 3 * rooms if final_rooms is None else final_rooms
+        more = max(1, round(episodes * wide / rooms))
+        print(f"finalists ({finalists}), on {wide} rooms per preset:", flush=True)
+        final_plan = validation_plan(validation, None, wide, more, room_episodes)
+        final = _rank_on_set(
+            [f for f in files if f[0] in chosen],
+            "source",
+            final_plan,
+            workers,
+            more,
+            room_episodes,
+            out_dir / "final",
+        )
+        first = [
+            {k: r[k] for k in ("source", "score", "worst_group", "groups")} for r in summary["candidates"]
+        ]
+        summary = {
+            **final,
+            "first_round": {**{k: v for k, v in summary.items() if k != "candidates"}, "candidates": first},
+        }
+        shutil.copyfile(out_dir / "final" / "selected.npz", out_dir / "selected.npz")
+        (out_dir / "final" / "summary.json").write_text(json.dumps(summary, indent=1))
     provenance = next(meta for spec, _, meta in members if spec == summary["selected"])
     (out_dir / "provenance.json").write_text(
         json.dumps({"source": summary["selected"], **provenance}, indent=1)
     )
     return summary
+
+
+def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
+    """Higher is better: the mean over groups, then the worst group, then fewer collisions."""
+    return (row["score"], row["worst_group"], -row["collision_rate_sum"])
 
 
 def ship_pool(out_dir: Path, name: str, summary: dict[str, Any]) -> Path:
@@ -351,6 +386,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "all scored on one validation set (default: POOL_VALIDATION, 16 rooms per preset); needs --out",
     )
     parser.add_argument("--out", help="with --pool: the folder for selection.json and selected.npz")
+    parser.add_argument(
+        "--finalists",
+        type=int,
+        default=0,
+        help="with --pool: score the best N again on --final-rooms rooms per preset, and choose among them",
+    )
+    parser.add_argument(
+        "--final-rooms",
+        type=int,
+        default=None,
+        help="rooms per preset for the finalists (default 3x --rooms)",
+    )
     parser.add_argument("--episodes", type=int, default=50, help="validation episodes per scenario")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--min-steps", type=int, default=0, help="ignore checkpoints before this many steps")
@@ -382,7 +429,17 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--pool takes its sources instead of a run folder, and needs --out DIR")
         out = Path(args.out)
         rooms = 16 if args.rooms is None else args.rooms
-        summary = select_pool(args.pool, out, args.episodes, args.workers, tests, rooms, args.room_episodes)
+        summary = select_pool(
+            args.pool,
+            out,
+            args.episodes,
+            args.workers,
+            tests,
+            rooms,
+            args.room_episodes,
+            args.finalists,
+            args.final_rooms,
+        )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
             print(f"shipped as pretrained:{args.ship} -> {ship_pool(out, args.ship, summary)}")
