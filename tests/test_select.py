@@ -119,6 +119,7 @@ def test_pool_chooses_among_runs_on_one_validation_set(tmp_path: Path, monkeypat
     meta = json.loads((pretrained / "best.json").read_text())  # the winner's own provenance, and the pool's
     assert meta["git_commit"] == "bbb" and meta["command"] == "train bbb" and meta["source"] == str(forward)
     assert meta["pool"]["selected"] == str(forward) and len(meta["pool"]["candidates"]) == 3
+    assert "success" not in meta["pool"]["candidates"][0] and meta["pool"]["validation_rooms"] == 3
     assert (pretrained / "best_validation.csv").read_text().endswith("1000,bbb\n")
     assert load_policy("pretrained:best").observation.scan_sectors == 36
 

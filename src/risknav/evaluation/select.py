@@ -25,7 +25,9 @@ import argparse
 import hashlib
 import json
 import re
+import shlex
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -331,9 +333,10 @@ def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
     return (row["score"], row["worst_group"], -row["collision_rate_sum"])
 
 
-def ship_pool(out_dir: Path, name: str, summary: dict[str, Any]) -> Path:
+def ship_pool(out_dir: Path, name: str, summary: dict[str, Any], command: str = "") -> Path:
     """Install a pool's winner as ``pretrained:NAME``: the winner's own provenance (command, commit,
-    config, its run's selection) with the pool's scores under ``pool``, and its validation curve."""
+    config, its run's selection) with the pool's command and scores under ``pool`` (each candidate's
+    group scores; the per-room rates stay in ``out_dir``), and its validation curve."""
     from risknav.agents.policy import PRETRAINED_DIR
 
     _check_name(name)
@@ -347,7 +350,14 @@ def ship_pool(out_dir: Path, name: str, summary: dict[str, Any]) -> Path:
     target = PRETRAINED_DIR / f"{name}.npz"
     curve_text = curve.read_text() if curve is not None and curve.is_file() else None
     shutil.copyfile(out_dir / "selected.npz", target)
-    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps({**provenance, "pool": summary}, indent=1))
+    keep = ("source", "score", "worst_group", "collision_rate_sum", "groups", "sha256")
+    pool = {
+        **{k: v for k, v in summary.items() if k not in ("candidates", "validation")},
+        "command": command,
+        "validation_rooms": len(summary["validation"]),
+        "candidates": [{k: r[k] for k in keep if k in r} for r in summary["candidates"]],
+    }
+    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps({**provenance, "pool": pool}, indent=1))
     if curve_text is not None:
         (PRETRAINED_DIR / f"{name}_validation.csv").write_text(curve_text)
     return target
@@ -442,7 +452,8 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
-            print(f"shipped as pretrained:{args.ship} -> {ship_pool(out, args.ship, summary)}")
+            command = shlex.join(sys.argv)  # as run.json records a training command
+            print(f"shipped as pretrained:{args.ship} -> {ship_pool(out, args.ship, summary, command)}")
         return 0
     if not args.run_dir:
         raise ValueError("name a run folder (or choose among runs with --pool SRC ... --out DIR)")
