@@ -71,7 +71,7 @@ def test_readme_install_commands() -> None:
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     # the two commands of the README, and the runtime-only install beside them
-    assert 'pip install -e ".[video,train]" && risknav evaluate --policy pretrained:k1' in text
+    assert 'pip install -e ".[video,train]" && risknav evaluate --policy pretrained:crowd' in text
     # the test command installs what CI installs (.ci/run's pip line), then runs the same pytest
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     extras_ci = next(line.split('-e "')[1].split('"')[0] for line in ci.splitlines() if "pip install" in line)

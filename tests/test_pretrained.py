@@ -59,3 +59,26 @@ def test_the_recorded_command_rebuilds_the_recorded_config(name: str) -> None:
     path = Path(__file__).resolve().parents[1] / args[args.index("--config") + 1]
     current = config_dict(load_train_config(path, overrides))
     assert _agrees(prov["config"], current, config_dict(TrainConfig())) == []
+
+
+def test_the_crowd_policy_was_chosen_among_runs_on_validation() -> None:
+    """`pretrained:crowd` is the pool's winner: its file is the winner's, scored on the pool's validation
+    set (every candidate on the same groups, none of them a test scenario)."""
+    import hashlib
+
+    from risknav.sim.mix import suite_membership
+
+    prov = json.loads((PRETRAINED_DIR / "crowd.json").read_text())
+    pool = prov["pool"]
+    assert "risknav select --pool" in pool["command"] and "--ship crowd" in pool["command"]
+    assert prov["source"] == pool["selected"] and len(pool["first_round"]["candidates"]) >= 30
+    digest = hashlib.sha256((PRETRAINED_DIR / "crowd.npz").read_bytes()).hexdigest()
+    winner = next(c for c in pool["candidates"] if c["source"] == pool["selected"])
+    assert winner["sha256"] == digest
+    assert winner["score"] == max(c["score"] for c in pool["candidates"])
+    if pool["selected"].startswith("pretrained:"):  # still shipped under its own name: the same bytes
+        own = PRETRAINED_DIR / f"{pool['selected'].split(':', 1)[1]}.npz"
+        assert own.read_bytes() == (PRETRAINED_DIR / "crowd.npz").read_bytes()
+    groups = {g for c in pool["candidates"] for g in c["groups"]}
+    assert {"gen-fast_mean", "gen-corridor-blind_mean", "gen-crowd-blind_mean", "train-fast"} <= groups
+    assert not groups & set(suite_membership())
