@@ -191,8 +191,7 @@ def _select_on_set(
 ) -> dict[str, Any]:
     plan = validation_plan(cfg, names, rooms, episodes, room_episodes)
     labelled = [(path.name, path) for path in cands]
-    summary = _rank_on_set(labelled, "checkpoint", plan, workers, episodes, room_episodes, run_dir)
-    return summary
+    return _rank_on_set(labelled, "checkpoint", plan, workers, episodes, room_episodes, run_dir)
 
 
 def _rank_on_set(
@@ -264,11 +263,21 @@ def pool_source(spec: str) -> tuple[Path, dict[str, Any]]:
         raise ValueError(f"--pool: '{spec}' is neither pretrained:NAME nor a run folder with run.json")
     if not (run_dir / "selected.npz").is_file():
         raise ValueError(f"--pool: run '{spec}' has no selected.npz: run 'risknav select {spec}' first")
-    meta: dict[str, Any] = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text())}
-    for extra in ("selection", "teacher"):
-        if (run_dir / f"{extra}.json").is_file():
-            meta[extra] = json.loads((run_dir / f"{extra}.json").read_text())
-    return run_dir / "selected.npz", meta
+    selection = run_dir / "selection.json"
+    return run_dir / "selected.npz", _run_provenance(
+        run_dir, json.loads(selection.read_text()) if selection.is_file() else None
+    )
+
+
+def _run_provenance(run_dir: Path, selection: dict[str, Any] | None) -> dict[str, Any]:
+    """What a shipped policy of this run carries: the run's config, commit, versions and command
+    (``run.json``), its selection scores, and the teacher's phase (``teacher.json``, when it had one)."""
+    provenance: dict[str, Any] = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text())}
+    if selection is not None:
+        provenance["selection"] = selection
+    if (run_dir / "teacher.json").is_file():  # a run warm-started from a teacher: its phase's figures
+        provenance["teacher"] = json.loads((run_dir / "teacher.json").read_text())
+    return provenance
 
 
 def select_pool(
@@ -377,10 +386,7 @@ def ship(run_dir: Path, name: str, summary: dict[str, Any]) -> Path:
     _check_name(name)
     target = PRETRAINED_DIR / f"{name}.npz"
     shutil.copyfile(run_dir / "selected.npz", target)
-    provenance = {"run": run_dir.name, **json.loads((run_dir / "run.json").read_text()), "selection": summary}
-    if (run_dir / "teacher.json").is_file():  # a run warm-started from a teacher: its phase's figures
-        provenance["teacher"] = json.loads((run_dir / "teacher.json").read_text())
-    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps(provenance, indent=1))
+    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps(_run_provenance(run_dir, summary), indent=1))
     if (run_dir / "validation.csv").is_file():
         shutil.copyfile(run_dir / "validation.csv", PRETRAINED_DIR / f"{name}_validation.csv")
     return target

@@ -161,8 +161,9 @@ class GeneratorParams:
     flow_spread_rad: float = 0.3
     route_flows: bool = False
     """Draw each flow relative to the robot's route instead of ``U(-pi, pi)``: the start-goal bearing plus
-    one of 0 (the flow goes the robot's way: the paper's ``ahead``), pi (``towards``) or +-pi/2
-    (``crossing``), uniformly. Off by default, and then nothing is drawn for it."""
+    a quarter turn drawn uniformly from 0 (the flow goes the robot's way: the paper's ``ahead``), pi/2,
+    pi (``towards``) and -pi/2 (``crossing``, from either side: half the rooms). Off by default, and then
+    nothing is drawn for it."""
     intercept_probability: float = 0.0
     """Probability that a ``constant`` or reactive member is aimed at the robot's route: placed so that,
     moving at its speed in a random direction, it reaches a point of the straight start-goal line when a
