@@ -42,18 +42,12 @@ from risknav.env import CrowdNavEnv
 from risknav.env.crowd_nav_env import PERCEPTIONS
 from risknav.env.reward import REWARD_PRESETS
 from risknav.sim.generator import GENERATOR_PRESETS, GeneratorParams, room_prefix
-from risknav.sim.mix import ScenarioMix, validation_set
+from risknav.sim.mix import ScenarioMix, check_weights, validation_set
 from risknav.sim.scenario import Scenario
 from risknav.sim.scenarios import PAPER_TESTS
 
 DEFAULT_VALIDATION = ("generated", "train")
 """The validation set of a run across crowds unless ``validation`` says otherwise."""
-
-
-def _check_weights(weights: tuple[float, ...], what: str) -> None:
-    """Scenario weights: each >= 0 (NaN is not), with a positive sum."""
-    if not all(w >= 0 for w in weights) or sum(weights) <= 0:
-        raise ValueError(f"{what} must be >= 0 with a positive sum")
 
 
 @dataclass(frozen=True)
@@ -144,7 +138,7 @@ class TrainConfig:
                 f"{len(self.scenario_weights)} scenario_weights for {len(self.scenarios)} scenarios"
             )
         if self.scenario_weights:
-            _check_weights(self.scenario_weights, "scenario_weights")
+            check_weights(self.scenario_weights, "scenario_weights")
         self._check_curriculum()
         if not all(isinstance(n, str) and n for n in (*self.scenarios, *self.validation)):
             raise ValueError("scenarios and validation must be lists of names")
@@ -220,7 +214,7 @@ class TrainConfig:
             if not all(isinstance(w, int | float) and not isinstance(w, bool) for w in phase):
                 raise ValueError(f"curriculum_weights[{i}] must be numbers")
             w = tuple(float(x) for x in phase)
-            _check_weights(w, f"curriculum_weights[{i}]")
+            check_weights(w, f"curriculum_weights[{i}]")
             normal.append(w)
         object.__setattr__(self, "curriculum_steps", tuple(steps))
         object.__setattr__(self, "curriculum_weights", tuple(normal))

@@ -54,6 +54,12 @@ class MixEntry:
         return generated_scenario(int(rng.integers(*TRAINING_ROOM_SEEDS)), self.params, self.prefix)
 
 
+def check_weights(weights: Sequence[float], what: str) -> None:
+    """Scenario weights: each >= 0 (NaN is not), with a positive sum; else a :class:`ConfigError`."""
+    if not all(w >= 0 for w in weights) or sum(weights) <= 0:
+        raise ConfigError(f"{what} must be >= 0 with a positive sum, got {list(weights)}")
+
+
 @dataclass(frozen=True)
 class ScenarioMix:
     """A weighted distribution of scenarios; :meth:`draw` picks one per episode."""
@@ -63,9 +69,7 @@ class ScenarioMix:
     def __post_init__(self) -> None:
         if not self.entries:
             raise ConfigError("a scenario mix needs at least one entry")
-        weights = [e.weight for e in self.entries]
-        if not all(w >= 0 for w in weights) or sum(weights) <= 0:
-            raise ConfigError(f"scenario weights must be >= 0 with a positive sum, got {weights}")
+        check_weights([e.weight for e in self.entries], "scenario weights")
 
     @classmethod
     def from_names(
