@@ -181,9 +181,12 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
     first = {"a": 0.5, "b": 1.0, "c": 0.1}  # the first round's scores; the final round reverses a and b
     final = {"a": 0.9, "b": 0.6}
 
-    def fake(path: Path, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
-        name = path.parent.name
+    def fake(path: Path | str, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
+        name = path if isinstance(path, str) else path.parent.name
         calls.append((name, len(plan)))
+        if isinstance(path, str):  # a reference planner: better than every candidate, never chosen
+            return {"checkpoint": path, "groups": {"g": 2.0}, "score": 2.0, "worst_group": 2.0,
+                    "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
         score = first[name] if len(plan) == 2 else final[name]  # 1 room + train, or 3 rooms + train
         return {"checkpoint": path.name, "groups": {"g": score}, "score": score, "worst_group": score,
                 "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
@@ -194,8 +197,18 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
         _run_with_selected(tmp_path / name, 1.0, name)
         runs.append(str(tmp_path / name))
     out = tmp_path / "pool"
-    summary = select_mod.select_pool(runs, out, 2, 1, ("generated", "train"), 1, 1, finalists=2)
-    assert calls == [("a", 2), ("b", 2), ("c", 2), ("a", 4), ("b", 4)]
+    refs = ("baseline:go-to-goal",)
+    summary = select_mod.select_pool(runs, out, 2, 1, ("generated", "train"), 1, 1, 2, None, refs)
+    assert calls == [("a", 2), ("b", 2), ("c", 2), ("a", 4), ("b", 4), ("baseline:go-to-goal", 4)]
+    assert summary["references"] == [
+        {
+            "source": "baseline:go-to-goal",
+            "score": 2.0,
+            "worst_group": 2.0,
+            "collision_rate_sum": 0.0,
+            "groups": {"g": 2.0},
+        }  # fmt: skip
+    ]
     assert summary["selected"] == runs[0] and summary["episodes_per_scenario"] == 6  # 2 x (3 rooms / 1)
     assert [c["source"] for c in summary["candidates"]] == runs[:2]
     assert summary["first_round"]["selected"] == runs[1] and len(summary["first_round"]["candidates"]) == 3
@@ -203,3 +216,7 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
     assert json.loads((out / "provenance.json").read_text())["git_commit"] == "a"
     with pytest.raises(ValueError, match="finalists"):
         select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, finalists=-1)
+    with pytest.raises(ValueError, match="baseline:NAME"):
+        select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, references=("pretrained:k1",))
+    with pytest.raises(ValueError, match="unknown baseline"):
+        select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, references=("baseline:no-such",))

@@ -80,7 +80,7 @@ def score_checkpoint(
     collisions = sum(r["collision_rate"] for r in results if r["scenario"] in tests)
     rates = [success[s] for s in tests]
     return {
-        "checkpoint": path.name,
+        "checkpoint": path if isinstance(path, str) else path.name,
         "success": success,
         "worst_test": min(rates),
         "mean_test": sum(rates) / len(rates),
@@ -89,12 +89,13 @@ def score_checkpoint(
 
 
 def score_on_set(
-    path: Path,
+    path: Path | str,
     plan: list[tuple[str, Scenario, int]],
     workers: int,
 ) -> dict[str, Any]:
-    """Score a checkpoint on a validation set: ``(group, scenario, episodes)`` triples."""
-    policy = load_policy_file(path, str(path))
+    """Score a checkpoint (or a ``baseline:NAME``) on a validation set: ``(group, scenario, episodes)``
+    triples."""
+    policy = path if isinstance(path, str) else load_policy_file(path, str(path))
     success: dict[str, float] = {}
     groups: dict[str, list[float]] = {}
     collisions = 0.0
@@ -109,7 +110,7 @@ def score_on_set(
             collisions += r["collision_rate"]
     means = {g: sum(v) / len(v) for g, v in groups.items()}
     return {
-        "checkpoint": path.name,
+        "checkpoint": path if isinstance(path, str) else path.name,
         "success": success,
         "groups": means,
         "score": sum(means.values()) / len(means),
@@ -290,21 +291,30 @@ def select_pool(
     room_episodes: int = ROOM_EPISODES,
     finalists: int = 0,
     final_rooms: int | None = None,
+    references: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
     (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
     again on ``final_rooms`` rooms per preset (default three times ``rooms``; named scenarios get their
     episodes scaled alike) in ``out_dir/final/``, and the best of those wins: the first round only sorts
-    out the clearly worse, since its scores of the leaders lie within its noise."""
+    out the clearly worse, since its scores of the leaders lie within its noise. ``references``
+    (``baseline:NAME`` planners) are scored on the deciding round's set for scale, never chosen."""
     if len(set(sources)) != len(sources):
         raise ValueError("--pool: a source is named twice")
     if finalists < 0 or (final_rooms is not None and final_rooms < 1):
         raise ValueError("--finalists must be >= 0 and --final-rooms >= 1")
+    from risknav.agents.policy import load_policy
+
+    for spec in references:
+        if not spec.startswith("baseline:"):
+            raise ValueError(f"--references takes baseline:NAME planners, got '{spec}'")
+        load_policy(spec)  # an unknown baseline fails here, before any episode
     members = [(spec, *pool_source(spec)) for spec in sources]
     validation = TrainConfig(validation=names or POOL_VALIDATION)
     plan = validation_plan(validation, None, rooms, episodes, room_episodes)
     files = [(spec, path) for spec, path, _ in members]
     summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir)
+    deciding = plan
     if 0 < finalists < len(members):
         order = sorted(summary["candidates"], key=_rank_key, reverse=True)
         chosen = {r["source"] for r in order[:finalists]}
@@ -330,6 +340,23 @@ def select_pool(
         }
         shutil.copyfile(out_dir / "final" / "selected.npz", out_dir / "selected.npz")
         (out_dir / "final" / "summary.json").write_text(json.dumps(summary, indent=1))
+        deciding = final_plan
+    if references:
+        rows = []
+        for spec in references:
+            row = score_on_set(spec, deciding, workers)
+            rows.append(
+                {
+                    "source": spec,
+                    **{k: row[k] for k in ("score", "worst_group", "collision_rate_sum", "groups")},
+                }
+            )
+            print(
+                f"{spec:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  (reference)",
+                flush=True,
+            )
+        summary = {**summary, "references": rows}
+        (out_dir / "references.json").write_text(json.dumps(rows, indent=1))
     provenance = next(meta for spec, _, meta in members if spec == summary["selected"])
     (out_dir / "provenance.json").write_text(
         json.dumps({"source": summary["selected"], **provenance}, indent=1)
@@ -409,6 +436,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --pool: score the best N again on --final-rooms rooms per preset, and choose among them",
     )
     parser.add_argument(
+        "--references",
+        nargs="+",
+        default=(),
+        metavar="BASELINE",
+        help="with --pool: baseline:NAME planners scored on the deciding round's set for scale, never chosen",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -455,6 +489,7 @@ def run(args: argparse.Namespace) -> int:
             args.room_episodes,
             args.finalists,
             args.final_rooms,
+            tuple(args.references),
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
