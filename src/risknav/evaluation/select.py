@@ -331,9 +331,7 @@ def select_pool(
             room_episodes,
             out_dir / "final",
         )
-        first = [
-            {k: r[k] for k in ("source", "score", "worst_group", "groups")} for r in summary["candidates"]
-        ]
+        first = [_compact(r) for r in summary["candidates"]]
         summary = {
             **final,
             "first_round": {**{k: v for k, v in summary.items() if k != "candidates"}, "candidates": first},
@@ -345,12 +343,7 @@ def select_pool(
         rows = []
         for spec in references:
             row = score_on_set(spec, deciding, workers)
-            rows.append(
-                {
-                    "source": spec,
-                    **{k: row[k] for k in ("score", "worst_group", "collision_rate_sum", "groups")},
-                }
-            )
+            rows.append(_compact({**row, "source": spec}))
             print(
                 f"{spec:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  (reference)",
                 flush=True,
@@ -362,6 +355,12 @@ def select_pool(
         json.dumps({"source": summary["selected"], **provenance}, indent=1)
     )
     return summary
+
+
+def _compact(row: dict[str, Any]) -> dict[str, Any]:
+    """A pool row without its per-room rates: what a summary keeps of each candidate or reference."""
+    keep = ("source", "score", "worst_group", "collision_rate_sum", "groups", "sha256")
+    return {k: row[k] for k in keep if k in row}
 
 
 def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
@@ -386,12 +385,11 @@ def ship_pool(out_dir: Path, name: str, summary: dict[str, Any], command: str = 
     target = PRETRAINED_DIR / f"{name}.npz"
     curve_text = curve.read_text() if curve is not None and curve.is_file() else None
     shutil.copyfile(out_dir / "selected.npz", target)
-    keep = ("source", "score", "worst_group", "collision_rate_sum", "groups", "sha256")
     pool = {
         **{k: v for k, v in summary.items() if k not in ("candidates", "validation")},
         "command": command,
         "validation_rooms": len(summary["validation"]),
-        "candidates": [{k: r[k] for k in keep if k in r} for r in summary["candidates"]],
+        "candidates": [_compact(r) for r in summary["candidates"]],
     }
     (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps({**provenance, "pool": pool}, indent=1))
     if curve_text is not None:
