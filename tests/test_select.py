@@ -144,6 +144,13 @@ def test_pool_refuses_bad_sources_and_test_scenarios(tmp_path: Path, capsys) -> 
         assert len(err) == 1 and message in err[0], (extra, err)
 
 
+def _scored(checkpoint: str, score: float) -> dict[str, object]:
+    """What score_on_set returns, for a stand-in scorer: one group at ``score``, no collisions."""
+    groups = {"g": score}
+    return {"checkpoint": checkpoint, "groups": groups, "score": score, "worst_group": score,
+            "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+
+
 def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     import risknav.evaluation.select as select_mod
 
@@ -152,8 +159,7 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
     def fake(path: Path, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
         scored.append(path.parent.name)
         score = 1.0 if path.parent.name == "b" else 0.5
-        return {"checkpoint": path.name, "groups": {"g": score}, "score": score, "worst_group": score,
-                "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+        return _scored(path.name, score)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
     runs = []
@@ -185,11 +191,9 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
         name = path if isinstance(path, str) else path.parent.name
         calls.append((name, len(plan)))
         if isinstance(path, str):  # a reference planner: better than every candidate, never chosen
-            return {"checkpoint": path, "groups": {"g": 2.0}, "score": 2.0, "worst_group": 2.0,
-                    "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+            return _scored(path, 2.0)
         score = first[name] if len(plan) == 2 else final[name]  # 1 room + train, or 3 rooms + train
-        return {"checkpoint": path.name, "groups": {"g": score}, "score": score, "worst_group": score,
-                "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+        return _scored(path.name, score)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
     runs = []
