@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 from risknav.agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
+from risknav.agents.shield import ShieldedPolicy
+from risknav.agents.td3 import weights_digest
 from risknav.agents.train import TrainConfig, config_dict, load_train_config
 
 
@@ -72,13 +74,18 @@ def test_the_crowd_policy_was_chosen_among_runs_on_validation() -> None:
     pool = prov["pool"]
     assert "risknav select --pool" in pool["command"] and "--ship crowd" in pool["command"]
     assert prov["source"] == pool["selected"] and len(pool["first_round"]["candidates"]) >= 30
-    digest = hashlib.sha256((PRETRAINED_DIR / "crowd.npz").read_bytes()).hexdigest()
+    crowd = PRETRAINED_DIR / "crowd.npz"
     winner = next(c for c in pool["candidates"] if c["source"] == pool["selected"])
-    assert winner["sha256"] == digest
     assert winner["score"] == max(c["score"] for c in pool["candidates"])
-    if pool["selected"].startswith("pretrained:"):  # still shipped under its own name: the same bytes
+    if pool.get("shield") is None:  # shipped as chosen: the winner's very file
+        assert winner["sha256"] == hashlib.sha256(crowd.read_bytes()).hexdigest()
+    else:  # chosen behind the safety filter, shipped with it: the winner's layers, the filter in the header
+        assert winner["weights_sha256"] == weights_digest(crowd)
+        policy = load_policy("pretrained:crowd")
+        assert isinstance(policy, ShieldedPolicy) and policy.config.record() == pool["shield"]
+    if pool["selected"].startswith("pretrained:"):  # still shipped under its own name: the same network
         own = PRETRAINED_DIR / f"{pool['selected'].split(':', 1)[1]}.npz"
-        assert own.read_bytes() == (PRETRAINED_DIR / "crowd.npz").read_bytes()
+        assert weights_digest(own) == weights_digest(crowd)
     groups = {g for c in pool["candidates"] for g in c["groups"]}
     assert {"gen-fast_mean", "gen-corridor-blind_mean", "gen-crowd-blind_mean", "train-fast"} <= groups
     assert not groups & set(suite_membership())

@@ -10,7 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from risknav.agents.policy import load_policy
+from risknav.agents.policy import bind_policy, load_policy
+from risknav.agents.shield import ShieldedPolicy
 from risknav.config import LidarConfig
 from risknav.env.crowd_nav_env import nominal_radius
 from risknav.evaluation.rollout import make_env
@@ -150,14 +151,19 @@ def test_yaw_round_trip() -> None:
         assert yaw_from_quaternion(*quaternion_from_yaw(float(theta))) == pytest.approx(theta, abs=1e-15)
 
 
-def test_core_gives_the_envs_command_step_for_step() -> None:
-    """The same scan and odometry give the command the in-process policy gives (bit for bit)."""
-    policy = load_policy("pretrained:k1")
-    env = make_env(policy, "crossing-20")
+@pytest.mark.parametrize(
+    ("spec", "scenario"), [("pretrained:k1", "crossing-20"), ("shield:pretrained:k1", "towards-20")]
+)
+def test_core_gives_the_envs_command_step_for_step(spec: str, scenario: str) -> None:
+    """The same scan and odometry give the command the in-process policy gives (bit for bit), the
+    safety filter's included (it reads the node's own scan, tracks and odometry)."""
+    policy = load_policy(spec)
+    env = make_env(policy, scenario)
     obs, _ = env.reset(seed=1_000_003)
+    bind_policy(policy, env)
     # the simulated laser reaches 0.6 m only: a scan without returns is normal there (the demo does the same)
     settings = NodeSettings(obstacle_radius_m=nominal_radius(env.scenario), min_valid_returns=0)
-    core = NavigationCore(settings, policy)
+    core = NavigationCore(settings, load_policy(spec))
     goal = env.world.goal
     core.set_goal(float(goal[0]), float(goal[1]), "odom")
     inc32 = float(np.float32(2 * math.pi / 360))
@@ -175,6 +181,12 @@ def test_core_gives_the_envs_command_step_for_step() -> None:
         obs, _, terminated, truncated, _ = env.step_command(cmd.v_mps, cmd.w_radps)
         if terminated or truncated:
             break
+    if isinstance(policy, ShieldedPolicy):  # the filter did act in this episode, on both sides alike
+        assert isinstance(core.policy, ShieldedPolicy)
+        assert (
+            policy.shield.interventions > 0
+            and core.policy.shield.interventions == policy.shield.interventions
+        )
 
 
 def test_lockstep_inbox_pairs_by_order_and_waits_for_the_episode_goal() -> None:

@@ -224,3 +224,43 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
         select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, references=("pretrained:k1",))
     with pytest.raises(ValueError, match="unknown baseline"):
         select_mod.select_pool(runs, out, 2, 1, ("train",), 1, 1, references=("baseline:no-such",))
+
+
+def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.agents.policy as policy_mod
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.policy import load_policy
+    from risknav.agents.shield import ShieldedPolicy
+    from risknav.agents.td3 import weights_digest
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    shielded: list[bool] = []
+
+    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+        shielded.append(shield)
+        return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = []
+    for name, bias in (("a", -5.0), ("b", 5.0)):
+        _run_with_selected(tmp_path / name, bias, name)
+        runs.append(str(tmp_path / name))
+    out = tmp_path / "pool"
+    select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1)
+    summary = select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1, shield=True)
+    assert shielded == [False, False, True, True]  # rows scored without the filter are not reused
+    assert summary["shield"]["horizon_s"] > 0 and summary["selected"] == runs[1]
+    select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1, shield=True)
+    assert len(shielded) == 4  # ... but rows scored behind the same filter are
+    select_mod.ship_pool(out, "guarded", summary, "risknav select --pool a b --shield")
+    pol = load_policy("pretrained:guarded")
+    assert isinstance(pol, ShieldedPolicy) and pol.name == "pretrained:guarded"
+    assert weights_digest(pretrained / "guarded.npz") == weights_digest(tmp_path / "b" / "selected.npz")
+    row = next(c for c in summary["candidates"] if c["source"] == runs[1])
+    assert row["weights_sha256"] == weights_digest(pretrained / "guarded.npz")
+    meta = json.loads((pretrained / "guarded.json").read_text())
+    assert meta["pool"]["shield"] == summary["shield"]
+    with pytest.raises(Exception, match="already drives behind"):
+        load_policy("shield:pretrained:guarded")

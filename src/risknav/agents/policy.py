@@ -2,7 +2,8 @@
 
 A spec is a saved policy path (a ``.npz`` policy file or a run folder written by ``risknav train``, or
 an SB3 ``.zip`` checkpoint), ``pretrained:NAME`` (a policy
-shipped in ``risknav/agents/pretrained/``) or ``baseline:NAME`` (a hand-written controller). Every policy
+shipped in ``risknav/agents/pretrained/``) or ``baseline:NAME`` (a hand-written controller), and any of
+these behind the scan-only safety filter as ``shield:SPEC`` (``risknav.agents.shield``). Every policy
 says which observation it expects, so the evaluator builds a matching environment.
 """
 
@@ -60,6 +61,16 @@ def pretrained_names() -> list[str]:
 
 def load_policy(spec: str) -> Policy:
     """Resolve ``spec`` to a policy; unknown names and missing files raise :class:`ConfigError`."""
+    if spec.startswith("shield:"):
+        from risknav.agents.shield import ShieldedPolicy
+
+        inner = spec.split(":", 1)[1]
+        if not inner or inner.startswith("shield:"):
+            raise ConfigError(f"'{spec}': shield: takes one policy spec (shield:pretrained:k1, say)")
+        policy = load_policy(inner)
+        if isinstance(policy, ShieldedPolicy):
+            raise ConfigError(f"'{spec}': {inner} already drives behind its own shield (its file says so)")
+        return ShieldedPolicy(policy)
     if spec.startswith("baseline:"):
         from risknav.agents.baselines import make_baseline
 
@@ -80,7 +91,17 @@ def load_policy(spec: str) -> Policy:
             raise ConfigError(f"policy file not found: {spec}")
     from risknav.agents.td3 import load_td3_policy
 
-    return load_td3_policy(spec_path, name=spec)
+    policy = load_td3_policy(spec_path, name=spec)
+    shield = policy.meta.get("shield")
+    if shield is not None:  # a policy shipped with its safety filter (pretrained:crowd): always behind it
+        from risknav.agents.shield import ShieldConfig, ShieldedPolicy
+
+        try:
+            config = ShieldConfig.from_record(shield)
+        except (TypeError, AttributeError) as exc:
+            raise ConfigError(f"{spec}: bad shield header ({exc})") from None
+        return ShieldedPolicy(policy, config, name=spec)
+    return policy
 
 
 def check_observation_size(policy: Policy, size: int) -> None:

@@ -8,6 +8,7 @@ milliseconds on any CPU and evaluation never pays for importing torch.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -86,6 +87,34 @@ def load_policy_file(path: str | Path, name: str | None = None) -> MlpPolicy:
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"{p}: bad observation header ({exc})") from None
     return MlpPolicy(weights, obs, name or str(p), header)
+
+
+def _read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+    with np.load(path, allow_pickle=False) as data:
+        return json.loads(str(data["header"])), {k: data[k] for k in data.files if k != "header"}
+
+
+def weights_digest(path: str | Path) -> str:
+    """SHA-256 of a policy file's layers alone (names, shapes, dtypes and bytes, in order): the same
+    network whatever its header says, so a file re-saved with more provenance keeps its digest."""
+    _, arrays = _read(Path(path))
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def with_header(source: str | Path, target: str | Path, extra: dict[str, Any]) -> Path:
+    """Copy a policy file to ``target`` with ``extra`` merged into its header (the layers unchanged)."""
+    header, arrays = _read(Path(source))
+    out = Path(target)
+    tmp = out.with_name(out.name + ".tmp.npz")
+    arrays_out: dict[str, Any] = {"header": np.array(json.dumps({**header, **extra})), **arrays}
+    np.savez_compressed(tmp, **arrays_out)
+    tmp.replace(out)
+    return out
 
 
 def actor_weights(model: Any) -> list[tuple[NDArray[np.float32], NDArray[np.float32]]]:

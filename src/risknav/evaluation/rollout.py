@@ -25,6 +25,7 @@ from typing import Any
 from tqdm import tqdm
 
 from risknav.agents.policy import Policy, bind_policy, check_observation_size, load_policy
+from risknav.agents.shield import ShieldedPolicy
 from risknav.config import ConfigError
 from risknav.env.crowd_nav_env import CrowdNavEnv
 from risknav.evaluation.metrics import EpisodeMetrics, EpisodeRecorder, aggregate
@@ -259,6 +260,8 @@ def _result(
         "scan_sectors": env_kwargs["scan_sectors"],
         "max_steps": max_steps,
     }
+    if isinstance(policy, ShieldedPolicy):  # behind the safety filter: its constants
+        out["shield"] = policy.config.record()
     for key in SUMMARY_KEYS:
         out[key] = summary.pop(key)
         out[f"{key}_ci95"] = summary.pop(f"{key}_ci95")

@@ -31,7 +31,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from risknav.agents.td3 import load_policy_file
+from risknav.agents.policy import load_policy
+from risknav.agents.td3 import load_policy_file, weights_digest, with_header
 from risknav.agents.train import TrainConfig
 from risknav.config import VALIDATION_SEED, from_mapping
 from risknav.evaluation.rollout import evaluate_many
@@ -92,10 +93,14 @@ def score_on_set(
     path: Path | str,
     plan: list[tuple[str, Scenario, int]],
     workers: int,
+    shield: bool = False,
 ) -> dict[str, Any]:
     """Score a checkpoint (or a ``baseline:NAME``) on a validation set: ``(group, scenario, episodes)``
-    triples."""
-    policy = path if isinstance(path, str) else load_policy_file(path, str(path))
+    triples; with ``shield``, behind the scan-only safety filter (``shield:``, its default constants)."""
+    if shield:
+        policy: Any = load_policy(f"shield:{path}")
+    else:
+        policy = path if isinstance(path, str) else load_policy_file(path, str(path))
     success: dict[str, float] = {}
     groups: dict[str, list[float]] = {}
     collisions = 0.0
@@ -203,28 +208,40 @@ def _rank_on_set(
     episodes: int,
     room_episodes: int,
     out_dir: Path,
+    shield: bool = False,
 ) -> dict[str, Any]:
-    """Score ``(label, policy file)`` candidates on ``plan``, rank them (mean over groups, then the worst
-    group, then fewer collisions), copy the best to ``out_dir/selected.npz`` and write the summary (each
-    row's label under ``key``) to ``out_dir/selection.json``. A candidate already scored there on the
-    same set and episodes, from a file with the same digest, keeps its row instead of being re-run (the
-    episodes are seeded, so the row would come out the same): a pool grows without rescoring."""
+    """Score ``(label, policy file)`` candidates on ``plan`` (``shield``: each behind the safety filter),
+    rank them (mean over groups, then the worst group, then fewer collisions), copy the best to
+    ``out_dir/selected.npz`` and write the summary (each row's label under ``key``) to
+    ``out_dir/selection.json``. A candidate already scored there on the same set and episodes (and
+    filter), from a file with the same digest, keeps its row instead of being re-run (the episodes are
+    seeded, so the row would come out the same): a pool grows without rescoring."""
     validation = sorted({s.name for _, s, _ in plan})
     done: dict[tuple[str, str], dict[str, Any]] = {}
     previous = out_dir / "selection.json"
     if previous.is_file():
         old = json.loads(previous.read_text())
-        if (old.get("validation"), old.get("episodes_per_scenario"), old.get("episodes_per_room")) == (
-            validation,
-            episodes,
-            room_episodes,
-        ):
+        if (
+            old.get("validation"),
+            old.get("episodes_per_scenario"),
+            old.get("episodes_per_room"),
+            old.get("shield"),
+        ) == (validation, episodes, room_episodes, _shield_record(shield)):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     rows = []
     for label, path in candidates:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         kept = done.get((label, digest))
-        row = kept or {key: label, **score_on_set(path, plan, workers), "sha256": digest}
+        row = kept or {
+            key: label,
+            **(
+                score_on_set(path, plan, workers, shield=True)
+                if shield
+                else score_on_set(path, plan, workers)
+            ),
+            "sha256": digest,
+            "weights_sha256": weights_digest(path),
+        }
         rows.append(row)
         groups = "  ".join(f"{g} {v:.3f}" for g, v in row["groups"].items())
         note = "  (kept)" if kept else ""
@@ -240,6 +257,7 @@ def _rank_on_set(
         "episodes_per_room": room_episodes,
         "validation_seed": VALIDATION_SEED,
         "validation": validation,
+        "shield": _shield_record(shield),
         "selected": best[key],
         "candidates": rows,
     }
@@ -292,13 +310,16 @@ def select_pool(
     finalists: int = 0,
     final_rooms: int | None = None,
     references: tuple[str, ...] = (),
+    shield: bool = False,
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
     (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
     again on ``final_rooms`` rooms per preset (default three times ``rooms``; named scenarios get their
     episodes scaled alike) in ``out_dir/final/``, and the best of those wins: the first round only sorts
     out the clearly worse, since its scores of the leaders lie within its noise. ``references``
-    (``baseline:NAME`` planners) are scored on the deciding round's set for scale, never chosen."""
+    (``baseline:NAME`` planners) are scored on the deciding round's set for scale, never chosen. With
+    ``shield`` every candidate is scored behind the scan-only safety filter (its default constants), the
+    way it would then be shipped; references are scored as they are."""
     if len(set(sources)) != len(sources):
         raise ValueError("--pool: a source is named twice")
     if finalists < 0 or (final_rooms is not None and final_rooms < 1):
@@ -313,7 +334,7 @@ def select_pool(
     validation = TrainConfig(validation=names or POOL_VALIDATION)
     plan = validation_plan(validation, None, rooms, episodes, room_episodes)
     files = [(spec, path) for spec, path, _ in members]
-    summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir)
+    summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir, shield)
     deciding = plan
     if 0 < finalists < len(members):
         order = sorted(summary["candidates"], key=_rank_key, reverse=True)
@@ -330,6 +351,7 @@ def select_pool(
             more,
             room_episodes,
             out_dir / "final",
+            shield,
         )
         first = [_compact(r) for r in summary["candidates"]]
         summary = {
@@ -359,8 +381,15 @@ def select_pool(
 
 def _compact(row: dict[str, Any]) -> dict[str, Any]:
     """A pool row without its per-room rates: what a summary keeps of each candidate or reference."""
-    keep = ("source", "score", "worst_group", "collision_rate_sum", "groups", "sha256")
+    keep = ("source", "score", "worst_group", "collision_rate_sum", "groups", "sha256", "weights_sha256")
     return {k: row[k] for k in keep if k in row}
+
+
+def _shield_record(shield: bool) -> dict[str, Any] | None:
+    """What a summary (and a shipped file's header) records of the filter: its constants, or None."""
+    from risknav.agents.shield import ShieldConfig
+
+    return ShieldConfig().record() if shield else None
 
 
 def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
@@ -384,7 +413,10 @@ def ship_pool(out_dir: Path, name: str, summary: dict[str, Any], command: str = 
         curve = Path(source) / "validation.csv"
     target = PRETRAINED_DIR / f"{name}.npz"
     curve_text = curve.read_text() if curve is not None and curve.is_file() else None
-    shutil.copyfile(out_dir / "selected.npz", target)
+    if summary.get("shield") is not None:  # shipped behind the filter it was chosen with
+        with_header(out_dir / "selected.npz", target, {"shield": summary["shield"]})
+    else:
+        shutil.copyfile(out_dir / "selected.npz", target)
     pool = {
         **{k: v for k, v in summary.items() if k not in ("candidates", "validation")},
         "command": command,
@@ -441,6 +473,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --pool: baseline:NAME planners scored on the deciding round's set for scale, never chosen",
     )
     parser.add_argument(
+        "--shield",
+        action="store_true",
+        help="with --pool: score every candidate behind the scan-only safety filter (shield:), and ship the "
+        "winner with it",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -488,6 +526,7 @@ def run(args: argparse.Namespace) -> int:
             args.finalists,
             args.final_rooms,
             tuple(args.references),
+            args.shield,
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:

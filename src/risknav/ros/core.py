@@ -20,8 +20,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from risknav.agents.policy import Policy, check_observation_size, load_policy
+from risknav.agents.shield import ShieldedPolicy
 from risknav.config import ConfigError, LidarConfig, ObservationConfig, RobotConfig
 from risknav.env.observation import ObservationBuilder, command_from_action, observe, resample_ranges
 from risknav.geometry import wrap_angle
@@ -268,8 +270,8 @@ class NavigationCore:
         perception = LidarPerception(self.perception.config, dt_s=self.settings.scan_period_s)
         goal = np.array([1.0, 0.0])
         for _ in range(2):  # the second call runs the tracker's update path too
-            obs, _, _ = observe(perception, self.builder, scan, ego, goal)
-        command_from_action(self.policy.act(obs), self.robot)
+            obs, tracks, _ = observe(perception, self.builder, scan, ego, goal)
+        command_from_action(self._act(obs, scan, tracks, ego), self.robot)
 
     def reset(self) -> None:
         """Forget the tracks (a new episode, or a jump back in time)."""
@@ -331,10 +333,18 @@ class NavigationCore:
             self.arrived = True
             return Command.stop("arrived", f"arrived: {distance_m:.3f} m from the goal")
         try:
-            v_mps, w_radps = command_from_action(self.policy.act(obs), self.robot)
+            v_mps, w_radps = command_from_action(self._act(obs, self.scan, self.tracks, self.ego), self.robot)
         except ValueError as exc:
             return Command.stop("error", f"policy output unusable: {exc}")
         return Command(v_mps, w_radps, "drive")
+
+    def _act(
+        self, obs: NDArray[np.float32], scan: Scan, tracks: TrackSet, ego: EgoState
+    ) -> NDArray[np.float32]:
+        """The policy's action; a ``shield:`` policy filters it on this scan and these tracks."""
+        if isinstance(self.policy, ShieldedPolicy):
+            return self.policy.act_on(obs, scan, tracks, ego)
+        return self.policy.act(obs)
 
     def _idle(self) -> Command:
         return Command.stop("arrived" if self.arrived else "idle")

@@ -1,0 +1,232 @@
+"""A safety filter on the robot's own perception: ``shield:SPEC`` runs a policy and vetoes its unsafe actions.
+
+Each control step the shield asks of the policy's action: held for ``horizon_s``, does the robot's disc
+(radius plus ``margin_m``) come into contact with anything the robot perceives? What it perceives is what
+the policy's observation is built from and nothing more:
+
+- the tracks of the scan's perception (:class:`~risknav.types.TrackSet`: centre, velocity and radius of
+  each segment), predicted at constant velocity;
+- the scan's returns themselves, held still, except those that belong to a moving track (within its
+  radius plus 5 cm): walls and clutter that the tracker does not model as discs.
+
+No map, no true positions, no future: the same data the ROS node has. If the action passes, it is sent
+unchanged, so where nothing is near the policy drives as it learned to. If it fails, the shield screens a
+fixed grid of commands (``speeds`` x ``turns`` fractions of the robot's limits) with the same test and
+sends the passing command nearest the policy's action (in the normalised action space); if none passes it
+sends the command whose first contact comes latest (ties: the one with the most clearance, then the
+nearest). The robot cannot back up (SPEC 1), so 'latest contact' is the best it can do when a faster
+pedestrian walks into it from behind.
+
+It is a filter, not a planner: it never steers towards the goal, and with nothing in range it is inert.
+The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from risknav.agents.policy import ObservationSpec, Policy, bind_policy
+from risknav.config import ConfigError, RobotConfig
+from risknav.types import EgoState, FloatArray, Scan, TrackSet
+
+if TYPE_CHECKING:
+    from risknav.env.crowd_nav_env import CrowdNavEnv
+
+PREFIX = "shield:"
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """The filter's constants (SI units)."""
+
+    horizon_s: float = 1.2  # how long an action is held in the test
+    margin_m: float = 0.03  # added to the robot's radius
+    moving_mps: float = 0.05  # a track faster than this is predicted; its scan returns are not static
+    speeds: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_v (the robot cannot reverse)
+    turns: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_w
+
+    def record(self) -> dict[str, Any]:
+        """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any]) -> ShieldConfig:
+        """The inverse of :meth:`record`; unknown or missing keys are a ``TypeError``."""
+        values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in record.items()}
+        return cls(**values)
+
+    def __post_init__(self) -> None:
+        if not (self.horizon_s > 0 and self.margin_m >= 0 and self.moving_mps >= 0):
+            raise ConfigError("shield: horizon_s must be > 0, margin_m and moving_mps >= 0")
+
+
+def _commands_grid(cfg: ShieldConfig) -> NDArray[np.float64]:
+    """The screened actions, normalised to ``[-1, 1]^2`` as the policy gives them."""
+    return np.array([[2.0 * s - 1.0, t] for s in cfg.speeds for t in cfg.turns], dtype=np.float64)
+
+
+def _arcs(
+    pose: tuple[float, float, float], actions: NDArray[np.float64], robot: RobotConfig, steps: int
+) -> NDArray[np.float64]:
+    """Robot centres ``(C, steps, 2)`` at t = dt .. steps*dt, each action held (exact unicycle arcs)."""
+    x0, y0, th0 = pose
+    v = (np.clip(actions[:, 0], -1.0, 1.0) + 1.0) * 0.5 * robot.max_v_mps
+    w = np.clip(actions[:, 1], -1.0, 1.0) * robot.max_w_radps
+    t = robot.dt_s * np.arange(1, steps + 1, dtype=np.float64)
+    th = th0 + w[:, None] * t[None, :]
+    straight = np.abs(w) < 1e-6
+    w_safe = np.where(straight, 1.0, w)
+    r = (v / w_safe)[:, None]
+    dx = np.where(
+        straight[:, None], v[:, None] * t[None, :] * math.cos(th0), r * (np.sin(th) - math.sin(th0))
+    )
+    dy = np.where(
+        straight[:, None], v[:, None] * t[None, :] * math.sin(th0), -r * (np.cos(th) - math.cos(th0))
+    )
+    return np.stack([x0 + dx, y0 + dy], axis=-1)
+
+
+def _static_points(scan: Scan, pose: tuple[float, float, float], moving: TrackSet) -> FloatArray:
+    """World-frame returns of ``scan`` that do not belong to a moving track."""
+    r = np.asarray(scan.ranges_m, dtype=np.float64)
+    ok = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
+    if not ok.any():
+        return np.zeros((0, 2))
+    ang = scan.angles_rad()[ok] + pose[2]
+    pts = np.stack([pose[0] + r[ok] * np.cos(ang), pose[1] + r[ok] * np.sin(ang)], axis=-1)
+    if len(moving):
+        d = np.hypot(
+            pts[:, None, 0] - moving.positions_world[None, :, 0],
+            pts[:, None, 1] - moving.positions_world[None, :, 1],
+        )
+        pts = pts[~(d <= moving.radii_m[None, :] + 0.05).any(axis=1)]
+    return pts
+
+
+def first_contact(
+    centres: NDArray[np.float64],
+    robot_radius_m: float,
+    tracks: TrackSet,
+    static: FloatArray,
+    dt_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """For robot paths ``(C, S, 2)``: the step index of first contact (``S`` if none) and the least
+    clearance (m) over the path, against ``tracks`` at constant velocity and ``static`` points."""
+    c, s, _ = centres.shape
+    clearance = np.full((c, s), np.inf)
+    if len(tracks):
+        t = dt_s * np.arange(1, s + 1, dtype=np.float64)
+        future = tracks.positions_world[None, :, :] + t[:, None, None] * tracks.velocities_world[None, :, :]
+        d = np.hypot(
+            centres[:, :, None, 0] - future[None, :, :, 0], centres[:, :, None, 1] - future[None, :, :, 1]
+        )
+        clearance = np.minimum(clearance, (d - tracks.radii_m[None, None, :]).min(axis=2))
+    if static.shape[0]:
+        d = np.hypot(
+            centres[:, :, None, 0] - static[None, None, :, 0],
+            centres[:, :, None, 1] - static[None, None, :, 1],
+        )
+        clearance = np.minimum(clearance, d.min(axis=2))
+    clearance = clearance - robot_radius_m
+    hit = clearance <= 0.0
+    first = np.where(hit.any(axis=1), hit.argmax(axis=1), s).astype(np.float64)
+    return first, clearance.min(axis=1)
+
+
+class ScanShield:
+    """The filter itself, independent of where scan and tracks come from (the env or the ROS node)."""
+
+    def __init__(self, robot: RobotConfig | None = None, config: ShieldConfig | None = None) -> None:
+        self.robot = robot or RobotConfig()
+        self.cfg = config or ShieldConfig()
+        self.steps = max(1, int(math.ceil(self.cfg.horizon_s / self.robot.dt_s - 1e-9)))
+        self.grid = _commands_grid(self.cfg)
+        self.interventions = 0
+        self.calls = 0
+
+    def filter(
+        self, action: NDArray[np.float32], scan: Scan | None, tracks: TrackSet, ego: EgoState
+    ) -> NDArray[np.float32]:
+        """``action`` if it passes the test, otherwise the grid's best command (module docstring)."""
+        self.calls += 1
+        a = np.asarray(action, dtype=np.float64).reshape(2)
+        if not np.isfinite(a).all():
+            return np.asarray(action, dtype=np.float32)  # the env names the bad action; do not hide it
+        pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
+        speed = (
+            np.hypot(tracks.velocities_world[:, 0], tracks.velocities_world[:, 1])
+            if len(tracks)
+            else np.zeros(0)
+        )
+        moving = _subset(tracks, speed > self.cfg.moving_mps)
+        static = _static_points(scan, pose, moving) if scan is not None else np.zeros((0, 2))
+        if not len(moving) and not static.shape[0]:
+            return np.asarray(action, dtype=np.float32)
+        radius = ego.radius_m + self.cfg.margin_m
+        candidates = np.vstack([a[None, :], self.grid])
+        first, clear = first_contact(
+            _arcs(pose, candidates, self.robot, self.steps), radius, moving, static, self.robot.dt_s
+        )
+        if first[0] >= self.steps:
+            return np.asarray(action, dtype=np.float32)
+        self.interventions += 1
+        near = np.hypot(candidates[:, 0] - a[0], candidates[:, 1] - a[1])
+        passing = first >= self.steps
+        if passing.any():
+            best = int(np.argmin(np.where(passing, near, np.inf)))
+        else:
+            best = int(np.lexsort((near, -clear, -first))[0])
+        chosen: NDArray[np.float32] = candidates[best].astype(np.float32)
+        return chosen
+
+
+def _subset(tracks: TrackSet, keep: NDArray[np.bool_]) -> TrackSet:
+    if keep.all():
+        return tracks
+    return TrackSet(
+        ids=tracks.ids[keep],
+        positions_world=tracks.positions_world[keep],
+        velocities_world=tracks.velocities_world[keep],
+        radii_m=tracks.radii_m[keep],
+    )
+
+
+class ShieldedPolicy:
+    """``shield:SPEC``: the policy ``SPEC`` with :class:`ScanShield` between it and the wheels."""
+
+    def __init__(self, inner: Policy, config: ShieldConfig | None = None, name: str | None = None) -> None:
+        self.inner = inner
+        self.name = PREFIX + inner.name if name is None else name  # what load_policy rebuilds it from
+        self.observation: ObservationSpec = inner.observation
+        self.observation_size = inner.observation_size
+        self.config = config or ShieldConfig()
+        self.shield = ScanShield(config=self.config)
+        self.env: CrowdNavEnv | None = None
+        self.meta: dict[str, Any] = dict(getattr(inner, "meta", {}))
+
+    def bind(self, env: CrowdNavEnv) -> None:
+        self.env = env
+        if self.shield.robot != env.robot_cfg:
+            self.shield = ScanShield(env.robot_cfg, self.config)
+        bind_policy(self.inner, env)
+
+    def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        if self.env is None:
+            raise RuntimeError(
+                f"{self.name} reads the robot's scan and tracks: bind(env) after every env.reset()"
+            )
+        env = self.env
+        return self.act_on(obs, env.last_scan, env.last_tracks, env.ego_state())
+
+    def act_on(
+        self, obs: NDArray[np.float32], scan: Scan | None, tracks: TrackSet, ego: EgoState
+    ) -> NDArray[np.float32]:
+        """The filtered action for ``obs`` given the scan, tracks and odometry it was built from (the ROS
+        node's path, which has no env)."""
+        return self.shield.filter(self.inner.act(obs), scan, tracks, ego)

@@ -1,0 +1,133 @@
+"""The scan-only safety filter (``shield:SPEC``, risknav.agents.shield)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from risknav.agents.policy import load_policy
+from risknav.agents.shield import ScanShield, ShieldConfig, ShieldedPolicy, first_contact
+from risknav.config import ConfigError
+from risknav.evaluation.rollout import evaluate, make_env, run_episode
+from risknav.types import EgoState, Pose2D, Scan, TrackSet
+
+FULL_AHEAD = np.array([1.0, 0.0], dtype=np.float32)
+
+
+def _ego(theta: float = 0.0) -> EgoState:
+    return EgoState(Pose2D(0.0, 0.0, theta), 0.22, 0.0, 0.105)
+
+
+def _tracks(*rows: tuple[float, float, float, float, float]) -> TrackSet:
+    a = np.array(rows, dtype=np.float64).reshape(-1, 5)
+    return TrackSet(np.arange(len(a), dtype=np.int64), a[:, 0:2].copy(), a[:, 2:4].copy(), a[:, 4].copy())
+
+
+def _empty_scan() -> Scan:
+    return Scan(np.full(360, np.inf))
+
+
+def test_nothing_in_range_passes_the_action_unchanged() -> None:
+    shield = ScanShield()
+    action = np.array([0.3, -0.4], dtype=np.float32)
+    out = shield.filter(action, _empty_scan(), TrackSet.empty(), _ego())
+    assert np.array_equal(out, action) and shield.interventions == 0
+
+
+def test_a_pedestrian_walking_into_the_robot_vetoes_full_ahead() -> None:
+    # 0.5 m ahead, walking straight at the robot at 0.3 m/s: full ahead meets it within the horizon
+    tracks = _tracks((0.5, 0.0, -0.3, 0.0, 0.15))
+    shield = ScanShield()
+    out = shield.filter(FULL_AHEAD, _empty_scan(), tracks, _ego())
+    assert shield.interventions == 1 and not np.allclose(out, FULL_AHEAD)
+    # what it sends instead avoids the contact that full ahead would make (or delays it)
+    robot = shield.robot
+    from risknav.agents.shield import _arcs
+
+    paths = _arcs((0.0, 0.0, 0.0), np.vstack([FULL_AHEAD, out]).astype(np.float64), robot, shield.steps)
+    first, _ = first_contact(paths, 0.105 + shield.cfg.margin_m, tracks, np.zeros((0, 2)), robot.dt_s)
+    assert first[1] > first[0]
+
+
+def test_a_pedestrian_walking_away_is_no_reason_to_intervene() -> None:
+    tracks = _tracks((0.5, 0.0, 0.3, 0.0, 0.15))
+    shield = ScanShield()
+    assert np.array_equal(shield.filter(FULL_AHEAD, _empty_scan(), tracks, _ego()), FULL_AHEAD)
+
+
+def test_a_wall_in_the_scan_is_static_and_stops_the_robot_driving_into_it() -> None:
+    # a wall 0.2 m ahead across the front beams; no track at all (the tracker may not model walls)
+    angles = np.deg2rad(np.arange(360.0))
+    ranges = np.full(360, np.inf)
+    front = np.abs(np.cos(angles)) > 0.5
+    front &= np.cos(angles) > 0
+    ranges[front] = 0.2 / np.cos(angles[front])
+    ranges[ranges > 0.6] = np.inf
+    shield = ScanShield()
+    out = shield.filter(FULL_AHEAD, Scan(ranges), TrackSet.empty(), _ego())
+    assert shield.interventions == 1
+    assert out[0] < FULL_AHEAD[0]  # slower than the policy asked
+
+
+def test_returns_of_a_moving_track_are_not_held_still() -> None:
+    # the returns at a walker's surface, which walks away: not a static wall in front of the robot
+    ranges = np.full(360, np.inf)
+    ranges[[358, 359, 0, 1, 2]] = 0.35
+    tracks = _tracks((0.5, 0.0, 0.3, 0.0, 0.15))
+    shield = ScanShield()
+    assert np.array_equal(shield.filter(FULL_AHEAD, Scan(ranges), tracks, _ego()), FULL_AHEAD)
+
+
+def test_a_bad_action_is_passed_on_for_the_env_to_name() -> None:
+    bad = np.array([np.nan, 0.0], dtype=np.float32)
+    out = ScanShield().filter(bad, _empty_scan(), _tracks((0.3, 0.0, -0.3, 0.0, 0.1)), _ego())
+    assert math.isnan(float(out[0]))
+
+
+def test_config_is_checked() -> None:
+    with pytest.raises(ConfigError):
+        ShieldConfig(horizon_s=0.0)
+
+
+def test_spec_loads_the_inner_policy_and_keeps_its_observation() -> None:
+    pol = load_policy("shield:pretrained:k1")
+    inner = load_policy("pretrained:k1")
+    assert isinstance(pol, ShieldedPolicy) and pol.name == "shield:pretrained:k1"
+    assert pol.observation == inner.observation and pol.observation_size == inner.observation_size
+    for bad in ("shield:", "shield:shield:pretrained:k1"):
+        with pytest.raises(ConfigError, match="shield"):
+            load_policy(bad)
+    with pytest.raises(ConfigError, match="unknown pretrained"):
+        load_policy("shield:pretrained:nope")
+
+
+def test_unbound_shield_says_so() -> None:
+    pol = load_policy("shield:baseline:go-to-goal")
+    with pytest.raises(RuntimeError, match="bind"):
+        pol.act(np.zeros(10, dtype=np.float32))
+
+
+def test_shielded_episodes_are_deterministic_and_workers_agree() -> None:
+    one = evaluate("shield:pretrained:k1", "towards-20", 2, 123, progress=False)
+    two = evaluate("shield:pretrained:k1", "towards-20", 2, 123, workers=2, progress=False)
+    assert one["per_episode"] == two["per_episode"]
+    assert one["shield"] == ShieldConfig().record() and one["policy"] == "shield:pretrained:k1"
+    assert "shield" not in evaluate("pretrained:k1", "towards-20", 1, 123, progress=False)
+
+
+def test_the_shield_saves_go_to_goal_from_a_head_on_walker() -> None:
+    # go-to-goal drives straight at whatever is in the way; the filter alone must keep it off the walkers
+    plain = evaluate("baseline:go-to-goal", "towards-20", 6, 7, progress=False)
+    shielded = evaluate("shield:baseline:go-to-goal", "towards-20", 6, 7, progress=False)
+    assert shielded["collision_rate"] < plain["collision_rate"]
+
+
+def test_the_filter_intervenes_only_near_something() -> None:
+    pol = load_policy("shield:pretrained:k1")
+    assert isinstance(pol, ShieldedPolicy)
+    env = make_env(pol, "crossing-20")
+    run_episode(env, pol, 5)
+    s = pol.shield
+    assert s.calls > 0 and 0 <= s.interventions < s.calls
