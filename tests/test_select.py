@@ -264,3 +264,26 @@ def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypa
     assert meta["pool"]["shield"] == summary["shield"]
     with pytest.raises(Exception, match="already drives behind"):
         load_policy("shield:pretrained:guarded")
+
+
+def test_a_file_trained_behind_the_filter_is_scored_behind_it(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.shield import ShieldConfig, ShieldedPolicy
+    from risknav.agents.td3 import with_header
+    from risknav.sim.scenarios import get_scenario
+
+    _policy(tmp_path / "bare.npz", 5.0)
+    with_header(tmp_path / "bare.npz", tmp_path / "guarded.npz", {"shield": ShieldConfig().record()})
+    seen: list[str] = []
+
+    def fake_many(policy, scenarios, episodes, seed, **kw):  # type: ignore[no-untyped-def]
+        seen.append(type(policy).__name__)
+        return [{"scenario": s.name, "success_rate": 1.0, "collision_rate": 0.0} for s in scenarios]
+
+    monkeypatch.setattr(select_mod, "evaluate_many", fake_many)
+    plan = [("g", get_scenario("empty"), 1)]
+    for path, shield in ((tmp_path / "bare.npz", False), (tmp_path / "guarded.npz", False)):
+        select_mod.score_on_set(path, plan, 1, shield=shield)
+    select_mod.score_on_set(tmp_path / "guarded.npz", plan, 1, shield=True)  # not a second filter
+    select_mod.score_on_set(tmp_path / "bare.npz", plan, 1, shield=True)
+    assert seen == ["MlpPolicy", ShieldedPolicy.__name__, ShieldedPolicy.__name__, ShieldedPolicy.__name__]

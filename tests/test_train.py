@@ -172,3 +172,32 @@ def test_config_checks_the_environment_settings_at_load(field: str, value: objec
     # a typo in a study's variant table fails when the config loads, not hours later in a worker
     with pytest.raises(ConfigError, match=cause):
         load_train_config(None, {field: value})
+
+
+def test_training_behind_the_filter_is_deterministic_and_ships_it(tmp_path: Path) -> None:
+    from risknav.agents.shield import ShieldedEnv, ShieldedPolicy
+
+    cfg = TrainConfig(**{**TINY, "scenario": "towards-20", "perception": "lidar", "shield": True})  # type: ignore[arg-type]
+    a = train(cfg, runs_dir=tmp_path / "a")
+    b = train(cfg, runs_dir=tmp_path / "b")
+    for wa, wb in zip(_weights(a / "final.npz"), _weights(b / "final.npz"), strict=True):
+        np.testing.assert_array_equal(wa, wb)
+    for name in ("final.npz", "policy.npz"):  # every file of the run loads behind the filter
+        assert isinstance(load_policy(str(a / name)), ShieldedPolicy)
+    plain = train(
+        TrainConfig(**{**TINY, "scenario": "towards-20", "perception": "lidar"}), runs_dir=tmp_path / "c"
+    )  # type: ignore[arg-type]
+    assert not isinstance(load_policy(str(plain / "final.npz")), ShieldedPolicy)
+    assert any(  # the filter changed what the actor learned from
+        not np.array_equal(x, y)
+        for x, y in zip(_weights(a / "final.npz"), _weights(plain / "final.npz"), strict=True)
+    )
+    # the wrapper filters each action on the scan and tracks of the observation it answers
+    env = ShieldedEnv(CrowdNavEnv(scenario="towards-20", scan_sectors=36))
+    env.reset(seed=3)
+    full = np.array([1.0, 0.0], dtype=np.float32)
+    for _ in range(200):
+        _, _, terminated, truncated, _ = env.step(full)
+        if terminated or truncated:
+            break
+    assert env.shield.interventions > 0

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
@@ -230,3 +231,20 @@ class ShieldedPolicy:
         """The filtered action for ``obs`` given the scan, tracks and odometry it was built from (the ROS
         node's path, which has no env)."""
         return self.shield.filter(self.inner.act(obs), scan, tracks, ego)
+
+
+class ShieldedEnv(gym.ActionWrapper):  # type: ignore[type-arg]
+    """A :class:`~risknav.env.CrowdNavEnv` whose actions pass through :class:`ScanShield` first, on the
+    scan and tracks of the observation the action answers: training with ``shield = true`` learns in it,
+    so the replay buffer holds the actor's own actions and the filter is part of the dynamics."""
+
+    def __init__(self, env: CrowdNavEnv, config: ShieldConfig | None = None) -> None:
+        super().__init__(env)
+        self.crowd_env = env
+        self.shield = ScanShield(env.robot_cfg, config)
+
+    def action(self, action: NDArray[np.float32]) -> NDArray[np.float32]:
+        env = self.crowd_env
+        return self.shield.filter(
+            np.asarray(action, dtype=np.float32), env.last_scan, env.last_tracks, env.ego_state()
+        )

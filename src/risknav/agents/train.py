@@ -35,7 +35,8 @@ from risknav.agents.imitation import (
     guided_td3_class,
     warm_critic,
 )
-from risknav.agents.policy import ObservationSpec
+from risknav.agents.policy import ObservationSpec, bind_policy
+from risknav.agents.shield import ShieldConfig, ShieldedEnv, ShieldedPolicy
 from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
 from risknav.config import VALIDATION_SEED, ObservationConfig, from_mapping, read_toml
 from risknav.env import CrowdNavEnv
@@ -123,6 +124,10 @@ class TrainConfig:
     teacher_bc_weight: float = 1.0
     """Weight of the cloning term in the actor's loss at step 0 (falls to 0 at ``teacher_fade_steps``)."""
     teacher_fade_steps: int = 100_000
+    shield: bool = False
+    """Train behind the scan-only safety filter (``risknav.agents.shield``): the filter is part of the
+    environment the actor acts in (the replay buffer keeps the actor's own action), validation scores the
+    checkpoints behind it, and every exported file carries it in its header (so loads behind it)."""
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.batch_size < 1:
@@ -302,11 +307,13 @@ def make_env(cfg: TrainConfig, scenario: str | Scenario | None = None) -> CrowdN
 
 def _success_rate(policy: MlpPolicy, cfg: TrainConfig, scenario: str | Scenario, episodes: int) -> float:
     env = make_env(cfg, scenario)
+    driver: Any = ShieldedPolicy(policy) if cfg.shield else policy
     wins = 0
     for i in range(episodes):
         obs, _ = env.reset(seed=VALIDATION_SEED + i)
+        bind_policy(driver, env)
         for _ in range(cfg.eval_max_steps):
-            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            obs, _, terminated, truncated, info = env.step(driver.act(obs))
             if terminated or truncated:
                 break
         wins += info["outcome"] == "success"
@@ -557,6 +564,8 @@ def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any
         "train_config": provenance(cfg)["config"],
         **extra,
     }
+    if cfg.shield:  # trained behind the filter: every file of the run loads behind it
+        meta["shield"] = ShieldConfig().record()
     return save_policy_file(path, actor_weights(model), cfg.observation, meta)
 
 
@@ -666,6 +675,8 @@ def train(
     (run_dir / "checkpoints").mkdir(exist_ok=True)
 
     def factory(i: int) -> Any:
+        if cfg.shield:  # the filter between the actor and the wheels, as part of the environment
+            return lambda: Monitor(ShieldedEnv(make_env(cfg)))
         return lambda: Monitor(make_env(cfg))
 
     factories = [factory(i) for i in range(cfg.n_envs)]

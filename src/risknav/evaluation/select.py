@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from risknav.agents.policy import load_policy
+from risknav.agents.shield import ShieldedPolicy
 from risknav.agents.td3 import load_policy_file, weights_digest, with_header
 from risknav.agents.train import TrainConfig
 from risknav.config import VALIDATION_SEED, from_mapping
@@ -97,10 +98,11 @@ def score_on_set(
 ) -> dict[str, Any]:
     """Score a checkpoint (or a ``baseline:NAME``) on a validation set: ``(group, scenario, episodes)``
     triples; with ``shield``, behind the scan-only safety filter (``shield:``, its default constants)."""
-    if shield:
-        policy: Any = load_policy(f"shield:{path}")
-    else:
-        policy = path if isinstance(path, str) else load_policy_file(path, str(path))
+    policy: Any = path
+    if not isinstance(path, str):  # a file: behind the filter its header names (a run trained behind it)
+        policy = load_policy(str(path))
+    if shield and not isinstance(policy, ShieldedPolicy):
+        policy = load_policy(f"shield:{path}")
     success: dict[str, float] = {}
     groups: dict[str, list[float]] = {}
     collisions = 0.0
