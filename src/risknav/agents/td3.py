@@ -65,14 +65,19 @@ def save_policy_file(
     return p
 
 
+def _read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+    """A policy file's JSON header and its arrays (the layers)."""
+    with np.load(path, allow_pickle=False) as data:
+        return json.loads(str(data["header"])), {k: data[k] for k in data.files if k != "header"}
+
+
 def load_policy_file(path: str | Path, name: str | None = None) -> MlpPolicy:
     """Load a ``.npz`` policy file; a malformed file is a one-line :class:`ConfigError`."""
     p = Path(path)
     try:
-        with np.load(p, allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            n = sum(1 for k in data.files if k.startswith("w"))
-            weights = [(data[f"w{i}"], data[f"b{i}"]) for i in range(n)]
+        header, arrays = _read(p)
+        n = sum(1 for k in arrays if k.startswith("w"))
+        weights = [(arrays[f"w{i}"], arrays[f"b{i}"]) for i in range(n)]
     except (OSError, KeyError, ValueError) as exc:
         raise ConfigError(f"{p}: not a risknav policy file ({exc})") from None
     if header.get("format") != FORMAT or not weights:
@@ -87,11 +92,6 @@ def load_policy_file(path: str | Path, name: str | None = None) -> MlpPolicy:
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"{p}: bad observation header ({exc})") from None
     return MlpPolicy(weights, obs, name or str(p), header)
-
-
-def _read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-    with np.load(path, allow_pickle=False) as data:
-        return json.loads(str(data["header"])), {k: data[k] for k in data.files if k != "header"}
 
 
 def weights_digest(path: str | Path) -> str:
