@@ -156,7 +156,7 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
 
     scored: list[str] = []
 
-    def fake(path: Path, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
         scored.append(path.parent.name)
         score = 1.0 if path.parent.name == "b" else 0.5
         return _scored(path.name, score)
@@ -187,7 +187,7 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
     first = {"a": 0.5, "b": 1.0, "c": 0.1}  # the first round's scores; the final round reverses a and b
     final = {"a": 0.9, "b": 0.6}
 
-    def fake(path: Path | str, plan: list, workers: int) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path | str, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
         name = path if isinstance(path, str) else path.parent.name
         calls.append((name, len(plan)))
         if isinstance(path, str):  # a reference planner: better than every candidate, never chosen

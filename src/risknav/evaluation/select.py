@@ -236,11 +236,7 @@ def _rank_on_set(
         kept = done.get((label, digest))
         row = kept or {
             key: label,
-            **(
-                score_on_set(path, plan, workers, shield=True)
-                if shield
-                else score_on_set(path, plan, workers)
-            ),
+            **score_on_set(path, plan, workers, shield=shield),
             "sha256": digest,
             "weights_sha256": weights_digest(path),
         }
