@@ -12,7 +12,7 @@ from risknav.cli import main
 from risknav.config import ConfigError
 from risknav.env.crowd_nav_env import CrowdNavEnv
 from risknav.sim.collision import disc_segment_distance
-from risknav.sim.crowd.waypoints import LOOP, RESPAWN, STOP, WaypointPlan
+from risknav.sim.crowd.waypoints import LOOP, RESPAWN, RESPAWN_ROBOT_GAP_M, STOP, WaypointPlan
 from risknav.sim.scenario import load_scenario_file
 from risknav.sim.scenarios import PAPER_TESTS, SOCIAL_TESTS, SUITES, V1_TESTS, get_scenario, suite
 from risknav.sim.world import World
@@ -240,6 +240,15 @@ def test_waypoint_plan_stop_loop_and_respawn() -> None:
     # the start is blocked by a disc: the respawn waits, then happens once it is clear
     pos = at_goal.copy()
     assert plan.respawn(pos, np.full(3, 0.1), np.array([[0.05, 0.0]]), np.array([0.1])).size == 0
+    # a robot nearer the start than RESPAWN_ROBOT_GAP_M (edge to edge) holds it back too, though it
+    # would leave a disc room: nobody appears right in front of the robot, walking into it
+    none = np.zeros((0, 2)), np.zeros(0)
+    near = np.array([0.1 + 0.1 + RESPAWN_ROBOT_GAP_M - 0.01, 0.0])
+    assert plan.respawn(pos, np.full(3, 0.1), *none, robot=near, robot_radius_m=0.1).size == 0
+    assert plan.waiting[2]
+    far = near + [0.02, 0.0]
+    assert plan.respawn(pos.copy(), np.full(3, 0.1), *none, robot=far, robot_radius_m=0.1).tolist() == [2]
+    plan.waiting[2] = True  # (undo, for the checks below)
     assert plan.respawn(pos, np.full(3, 0.1), np.array([[3.0, 0.0]]), np.array([0.1])).tolist() == [2]
     np.testing.assert_allclose(pos[2], [0.0, 0.0])
     assert not plan.waiting[2]

@@ -318,3 +318,38 @@ def test_fast_validation_rooms_flow_along_across_or_against_the_route() -> None:
         assert len(offsets) == 1  # one flow per room
         turns[offsets.pop()] += 1
     assert set(turns) == {0, 1, 2, 3}, turns
+
+
+def test_lane_validation_rooms_walk_blind_pedestrians_along_the_route() -> None:
+    """``generated-lane-blind``: person-sized blind walkers, many of them in single file on the robot's
+    straight route (within LANE_WIDTH_M of it, walking parallel to it), most towards the robot and some
+    with it, each reappearing at its start."""
+    from risknav.sim.generator import LANE_WIDTH_M
+
+    p = preset_params("generated-lane-blind")
+    towards = with_robot = others = 0
+    for seed in range(900000, 900032):
+        room = generated_scenario(seed, p, room_prefix("generated-lane-blind"))
+        assert room.replay is None and 2 <= len(room.obstacles) <= 8
+        (sx, sy), (gx, gy) = room.robot_start, room.goal
+        length = math.hypot(gx - sx, gy - sy)
+        ux, uy = (gx - sx) / length, (gy - sy) / length
+        for o in room.obstacles:
+            assert o.motion in REACTIVE_MOTIONS and o.robot_awareness == 0.0
+            assert 0.12 <= o.radius_m <= 0.25 and abs(o.position[0]) < room.arena_width_m / 2
+            (qx, qy), (wx, wy) = o.position, o.waypoints[-1]
+            side = [-(x - sx) * uy + (y - sy) * ux for x, y in ((qx, qy), (wx, wy))]
+            along = (wx - qx) * ux + (wy - qy) * uy
+            if o.on_arrival == "respawn" and max(map(abs, side)) <= LANE_WIDTH_M + 2e-3:
+                assert abs(side[0] - side[1]) < 2e-3 and abs(along) >= 1.0 - 2e-3  # parallel, >= 1 m
+                towards += along < 0
+                with_robot += along > 0
+            else:
+                others += 1
+    assert towards > 2 * with_robot > 0 and towards + with_robot > others / 2
+    # the option off: the same preset's rooms have no lanes, and rooms without it are unchanged
+    from dataclasses import replace
+
+    assert generated_scenario(5, replace(p, lane_probability=0.0)) != generated_scenario(5, p)
+    with pytest.raises(ConfigError, match="lane_probability"):
+        GeneratorParams(lane_probability=-0.1)

@@ -23,6 +23,23 @@ def test_suites_and_paper_numbers() -> None:
     assert paper[("ahead-12", "ours_cp_ttc")]["success_pct"] == 10
 
 
+def test_scenario_option_runs_part_of_a_suite(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from risknav.cli import main
+    from risknav.evaluation.reproduce import _chosen
+
+    assert _chosen("social", ["corridor-unaware", "corridor"]) == ["corridor", "corridor-unaware"]
+    assert _chosen("paper", None) == suite("paper")
+    out = tmp_path / "out"
+    args = ["reproduce", "--policy", "baseline:go-to-goal", "--suite", "paper", "--episodes", "1"]
+    assert main([*args, "--scenario", "towards-20", "--out", str(out), "--docs", str(tmp_path / "r.md"),
+                 "--readme", str(tmp_path / "README.md"), "--workers", "1", "--no-gifs"]) == 0  # fmt: skip
+    assert [p.name for p in out.glob("*.json")] == ["baseline_go-to-goal__towards-20.json"]
+    capsys.readouterr()
+    assert main([*args, "--scenario", "corridor", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "corridor not in the 'paper' suite" in err[0]
+
+
 def test_report_and_readme_block_come_from_the_json(tmp_path: Path) -> None:
     out = tmp_path / "data"
     run_suite(["baseline:go-to-goal"], ["crossing-20", "crossing-4-slow"], 2, 1_000_000, out, 1, "oracle")

@@ -12,6 +12,7 @@ from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import save_policy_file
 from risknav.cli import main
 from risknav.evaluation.select import checkpoints
+from risknav.sim import DYNAMICS_REVISION
 
 
 def _policy(path: Path, forward_bias: float) -> None:
@@ -144,11 +145,46 @@ def test_pool_refuses_bad_sources_and_test_scenarios(tmp_path: Path, capsys) -> 
         assert len(err) == 1 and message in err[0], (extra, err)
 
 
-def _scored(checkpoint: str, score: float) -> dict[str, object]:
-    """What score_on_set returns, for a stand-in scorer: one group at ``score``, no collisions."""
+def _scored(checkpoint: str, score: float, plan: list | None = None) -> dict[str, object]:  # type: ignore[type-arg]
+    """What score_on_set returns, for a stand-in scorer: one group at ``score``, no collisions (and
+    ``score`` on each scenario of ``plan``)."""
     groups = {"g": score}
+    success = {scen.name: score for _, scen, _ in plan or []}
     return {"checkpoint": checkpoint, "groups": groups, "score": score, "worst_group": score,
-            "collision_rate_sum": 0.0, "success": {}}  # fmt: skip
+            "collision_rate_sum": 0.0, "success": success}  # fmt: skip
+
+
+def test_pool_scores_only_the_groups_a_kept_row_lacks(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+
+    calls: list[tuple[str, list[str]]] = []
+    rate = {"train": 1.0, "train-fast": 0.5}
+
+    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+        calls.append((path.parent.name, [scen.name for _, scen, _ in plan]))
+        success = {scen.name: rate[group] for group, scen, _ in plan}
+        return {"groups": {g: rate[g] for g, _, _ in plan}, "score": 0.0, "worst_group": 0.0,
+                "collision_rate_sum": 0.25 * len(plan), "success": success}  # fmt: skip
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    _run_with_selected(tmp_path / "a", 1.0, "a")
+    out = tmp_path / "pool"
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train",), 1, 1)
+    summary = select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train", "train-fast"), 1, 1)
+    assert calls == [("a", ["train"]), ("a", ["train-fast"])]  # the new group only
+    row = summary["candidates"][0]
+    assert row["groups"] == {"train": 1.0, "train-fast": 0.5} and row["score"] == 0.75
+    assert row["worst_group"] == 0.5 and row["collision_rate_sum"] == 0.5
+    assert set(row["success"]) == {"train", "train-fast"} and summary["dynamics"] == DYNAMICS_REVISION
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train", "train-fast"), 1, 1)
+    assert len(calls) == 2  # nothing left to score
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train-fast",), 1, 1)
+    assert calls[2:] == [("a", ["train-fast"])]  # a set that lost a group: scored again
+    # rows scored on another revision of the simulator are stale, whatever else matches
+    old = json.loads((out / "selection.json").read_text())
+    (out / "selection.json").write_text(json.dumps({**old, "dynamics": DYNAMICS_REVISION - 1}))
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train-fast",), 1, 1)
+    assert len(calls) == 4
 
 
 def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
@@ -159,7 +195,7 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
     def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
         scored.append(path.parent.name)
         score = 1.0 if path.parent.name == "b" else 0.5
-        return _scored(path.name, score)
+        return _scored(path.name, score, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
     runs = []
@@ -191,9 +227,9 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
         name = path if isinstance(path, str) else path.parent.name
         calls.append((name, len(plan)))
         if isinstance(path, str):  # a reference planner: better than every candidate, never chosen
-            return _scored(path, 2.0)
+            return _scored(path, 2.0, plan)
         score = first[name] if len(plan) == 2 else final[name]  # 1 room + train, or 3 rooms + train
-        return _scored(path.name, score)
+        return _scored(path.name, score, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
     runs = []
@@ -240,7 +276,7 @@ def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypa
 
     def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
         shielded.append(shield)
-        return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5)
+        return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
     runs = []

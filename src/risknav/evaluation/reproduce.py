@@ -46,6 +46,17 @@ def suite(name: str) -> list[str]:
     raise ValueError(f"unknown suite '{name}' (paper, v1, social, all)")
 
 
+def _chosen(suite_name: str, only: list[str] | None) -> list[str]:
+    """The scenarios of ``suite_name``, or of them only those in ``only`` (each of which must be one)."""
+    names = suite(suite_name)
+    if only is None:
+        return names
+    unknown = [s for s in only if s not in names]
+    if unknown:
+        raise ValueError(f"--scenario: {', '.join(unknown)} not in the '{suite_name}' suite")
+    return [s for s in names if s in only]
+
+
 def result_path(out_dir: Path, policy: str, scenario: str) -> Path:
     safe = policy.replace(":", "_").replace("/", "_")
     return out_dir / f"{safe}__{scenario}.json"
@@ -701,6 +712,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper: the four 20-obstacle tests; v1: 4/8/12 slow and fast; social: the social suite; "
         "all: every one",
     )
+    parser.add_argument(
+        "--scenario",
+        nargs="+",
+        default=None,
+        metavar="S",
+        help="run only these scenarios of --suite (to re-run what a change of the simulator touched); "
+        "the report is still built from every JSON in --out",
+    )
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument(
         "--seed", type=int, default=EVALUATION_SEED, help=f"first evaluation seed (default {EVALUATION_SEED})"
@@ -734,7 +753,13 @@ def run(args: argparse.Namespace) -> int:
         if args.episodes < 1:
             raise ValueError("--episodes must be >= 1")
         run_suite(
-            args.policy, suite(args.suite), args.episodes, args.seed, out, args.workers, args.perception
+            args.policy,
+            _chosen(args.suite, args.scenario),
+            args.episodes,
+            args.seed,
+            out,
+            args.workers,
+            args.perception,
         )
     report = write_report(
         out,

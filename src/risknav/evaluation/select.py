@@ -37,6 +37,7 @@ from risknav.agents.td3 import load_policy_file, weights_digest, with_header
 from risknav.agents.train import TrainConfig
 from risknav.config import VALIDATION_SEED, from_mapping
 from risknav.evaluation.rollout import evaluate_many
+from risknav.sim import DYNAMICS_REVISION
 from risknav.sim.generator import GENERATOR_PRESETS, room_prefix
 from risknav.sim.mix import validation_set
 from risknav.sim.scenario import Scenario
@@ -55,12 +56,13 @@ POOL_VALIDATION = (
     "generated-fast",
     "generated-corridor-blind",
     "generated-crowd-blind",
+    "generated-lane-blind",
 )
 """The validation set a pool of runs is ranked on (``--pool`` without ``--tests``): the generated presets
 the recipes train on, a generated counterpart of each kind of crowd the targets name that they do not
-(``generated-fast`` for the v1 fast tests, ``generated-corridor-blind`` and ``generated-crowd-blind`` for
-the social suite's blind walkers), and the two training crowds on validation seeds; rooms from the
-default generator."""
+(``generated-fast`` for the v1 fast tests, ``generated-corridor-blind``, ``generated-crowd-blind`` and
+``generated-lane-blind`` for the social suite's blind walkers), and the two training crowds on validation
+seeds; rooms from the default generator."""
 
 
 def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:
@@ -215,34 +217,37 @@ def _rank_on_set(
     """Score ``(label, policy file)`` candidates on ``plan`` (``shield``: each behind the safety filter),
     rank them (mean over groups, then the worst group, then fewer collisions), copy the best to
     ``out_dir/selected.npz`` and write the summary (each row's label under ``key``) to
-    ``out_dir/selection.json``. A candidate already scored there on the same set and episodes (and
-    filter), from a file with the same digest, keeps its row instead of being re-run (the episodes are
-    seeded, so the row would come out the same): a pool grows without rescoring."""
+    ``out_dir/selection.json``. A candidate already scored there with the same episodes, filter and
+    simulator (``DYNAMICS_REVISION``), from a file with the same digest, keeps its rates instead of
+    being re-run (the episodes are seeded, so they would come out the same), and only the scenarios of
+    ``plan`` that its row lacks are scored: a pool grows in candidates and in validation groups without
+    rescoring."""
     validation = sorted({s.name for _, s, _ in plan})
     done: dict[tuple[str, str], dict[str, Any]] = {}
     previous = out_dir / "selection.json"
     if previous.is_file():
         old = json.loads(previous.read_text())
         if (
-            old.get("validation"),
             old.get("episodes_per_scenario"),
             old.get("episodes_per_room"),
             old.get("shield"),
-        ) == (validation, episodes, room_episodes, _shield_record(shield)):
+            old.get("dynamics", 1),
+        ) == (episodes, room_episodes, _shield_record(shield), DYNAMICS_REVISION):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     rows = []
     for label, path in candidates:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         kept = done.get((label, digest))
-        row = kept or {
-            key: label,
-            **score_on_set(path, plan, workers, shield=shield),
-            "sha256": digest,
-            "weights_sha256": weights_digest(path),
-        }
+        if kept is not None and not set(kept.get("success", {})) <= set(validation):
+            kept = None  # scored on scenarios this set no longer has: its collision count cannot be split
+        missing = plan if kept is None else [t for t in plan if t[1].name not in kept["success"]]
+        row = kept or {}
+        if missing:
+            row = _merged(row, score_on_set(path, missing, workers, shield=shield), plan)
+        row = {key: label, **row, "sha256": digest, "weights_sha256": weights_digest(path)}
         rows.append(row)
         groups = "  ".join(f"{g} {v:.3f}" for g, v in row["groups"].items())
-        note = "  (kept)" if kept else ""
+        note = "" if kept is None else "  (kept)" if not missing else f"  (kept, {len(missing)} scored)"
         print(
             f"{label:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  {groups}{note}",
             flush=True,
@@ -256,11 +261,33 @@ def _rank_on_set(
         "validation_seed": VALIDATION_SEED,
         "validation": validation,
         "shield": _shield_record(shield),
+        "dynamics": DYNAMICS_REVISION,
         "selected": best[key],
         "candidates": rows,
     }
     (out_dir / "selection.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _merged(
+    kept: dict[str, Any], new: dict[str, Any], plan: list[tuple[str, Scenario, int]]
+) -> dict[str, Any]:
+    """A row on ``plan`` from a kept row's rates and a new row's (on the scenarios the kept one lacks)."""
+    if not kept:
+        return new
+    success = {**kept["success"], **new["success"]}
+    groups: dict[str, list[float]] = {}
+    for group, scen, _ in plan:
+        groups.setdefault(group, []).append(success[scen.name])
+    means = {g: sum(v) / len(v) for g, v in groups.items()}
+    return {
+        **kept,
+        "success": {scen.name: success[scen.name] for _, scen, _ in plan},
+        "groups": means,
+        "score": sum(means.values()) / len(means),
+        "worst_group": min(means.values()),
+        "collision_rate_sum": kept["collision_rate_sum"] + new["collision_rate_sum"],
+    }
 
 
 def pool_source(spec: str) -> tuple[Path, dict[str, Any]]:

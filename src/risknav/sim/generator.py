@@ -112,6 +112,20 @@ GENERATOR_PRESETS: dict[str, dict[str, Any]] = {
         "unaware_probability": 1.0,
         "replay_probability": 0.0,
     },
+    # blind lanes: 2-8 person-sized walkers who ignore the robot, most of them in single file along its
+    # route, towards it or (one in four) from behind it, reappearing at their start when they arrive, in
+    # an open room or a corridor; the counterpart of the head-on streams and overtakers of the social
+    # suite, designed after its results (a validation preset: docs/design.md, "A lane of blind walkers")
+    "generated-lane-blind": {
+        "layout_weights": (0.7, 0.0, 0.3, 0.0),
+        "motion_weights": (0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+        "count": (2, 8),
+        "radius_m": (0.12, 0.25),
+        "speed_mps": (0.1, 0.3),
+        "lane_probability": 0.7,
+        "unaware_probability": 1.0,
+        "replay_probability": 0.0,
+    },
 }
 """Named generator settings, each a set of overrides of the base :class:`GeneratorParams`; the rooms of
 preset ``generated-X`` are named ``gen-X-<seed>``."""
@@ -124,6 +138,8 @@ _REPLAY_ROOM_SPAN_M = 14.0  # the ETH/UCY scenes span about 16 x 14 m
 _MAX_ATTEMPTS = 50
 INTERCEPT_ROBOT_MPS = 0.2
 """The robot speed an interceptor is timed for (a TurtleBot3 tops out at 0.22 m/s)."""
+LANE_WIDTH_M = 0.15
+"""Half-width of the lane along the robot's route that a lane walker keeps to (``lane_probability``)."""
 
 
 @dataclass(frozen=True)
@@ -171,6 +187,14 @@ class GeneratorParams:
     between; a reactive member walks on to a goal 1-2 m beyond that point. A member that cannot be placed
     so keeps an ordinary placement. At 0 nothing is drawn for it, so rooms are exactly those of a
     generator without the option."""
+    lane_probability: float = 0.0
+    """Probability that a reactive member walks along the robot's route: placed within +-``LANE_WIDTH_M``
+    of the straight start-goal line and walking parallel to it, either towards the robot (from 35-110 %
+    of the route to a point 0.5-1.5 m behind the start) or, one time in four, with it (from 0.6-1.5 m
+    behind the start to a point 0.5-1.5 m past the goal; an end beyond the room is pulled in to its
+    edge), reappearing at its start when it arrives, so a few of them make a single-file stream. A
+    member whose lane is under 1 m long or meets a wall keeps an ordinary placement. At 0 nothing is
+    drawn for it, so rooms are exactly those of a generator without the option."""
     replay_probability: float = 0.15
     """Probability that the room also replays a recorded crowd."""
     replay_files: tuple[str, ...] = TRAINING_REPLAYS
@@ -221,6 +245,7 @@ class GeneratorParams:
             ("jitter_heading_rad", 0.0, math.pi),
             ("flow_spread_rad", 0.0, math.pi),
             ("intercept_probability", 0.0, 1.0),
+            ("lane_probability", 0.0, 1.0),
         ):
             value = getattr(self, name)
             check(lo <= value <= hi, f"{name} must lie in [{lo}, {hi}], got {value}")
@@ -516,6 +541,12 @@ def _crowd(
                 placed.append((aimed.position, radius))
                 out.append(aimed)
                 continue
+        if motion in REACTIVE_MOTIONS and p.lane_probability > 0.0 and rng.random() < p.lane_probability:
+            walker = _lane_walker(rng, p, grid, motion, radius, speed, start, goal, placed)
+            if walker is not None:
+                placed.append((walker.position, radius))
+                out.append(walker)
+                continue
         for _ in range(300):
             q = _point(rng, hw - radius - jit, hh - radius - jit)
             if (
@@ -566,11 +597,7 @@ def _interceptor(
         q = (_r(meet[0] - speed * t * ux), _r(meet[1] - speed * t * uy))
         if abs(q[0]) > hw - radius - jit or abs(q[1]) > hh - radius - jit:
             continue
-        if (
-            math.dist(q, start) <= p.crowd_clearance_m + radius + ROBOT_RADIUS_M + jit
-            or math.dist(q, goal) <= p.crowd_clearance_m + radius + jit
-            or any(math.dist(q, c) < radius + r + 2 * jit + 0.02 for c, r in placed)
-        ):
+        if _crowds(p, q, radius, start, goal, placed):
             continue
         if _line_wall_gap(grid, q, meet, max(2, int(speed * t / 0.05))) < radius + jit + 0.02:
             continue  # a wall on its way to the crossing point
@@ -584,6 +611,74 @@ def _interceptor(
             continue
         return _walker(rng, p, motion, q, radius, speed, g, "loop")
     return None
+
+
+def _lane_walker(
+    rng: np.random.Generator,
+    p: GeneratorParams,
+    grid: _Grid,
+    motion: str,
+    radius: float,
+    speed: float,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    placed: list[tuple[tuple[float, float], float]],
+) -> ObstacleSpec | None:
+    """A reactive member walking along the start-goal line, towards the robot or with it, respawning on
+    arrival (``GeneratorParams.lane_probability``); None if none fits in 100 tries."""
+    if speed < 0.05:
+        return None
+    hw, hh = grid.xs[-1] + GRID_M / 2, grid.ys[-1] + GRID_M / 2
+    jit = p.jitter_position_m
+    route = math.dist(start, goal)
+    ux, uy = (goal[0] - start[0]) / route, (goal[1] - start[1]) / route
+    for _ in range(100):
+        towards = rng.random() >= 0.25
+        side = rng.uniform(-LANE_WIDTH_M, LANE_WIDTH_M)
+        o = (start[0] - side * uy, start[1] + side * ux)  # the lane's point abreast of the start
+        ahead = _ray_room_extent(o, (ux, uy), hw - radius - jit, hh - radius - jit)
+        behind = _ray_room_extent(o, (-ux, -uy), hw - radius - jit, hh - radius - jit)
+        # along the lane (metres from the start): ends that leave the room are pulled in to its edge
+        if towards:  # from ahead of the robot to behind it (at most to the room's edge behind it)
+            a, b = min(rng.uniform(0.35, 1.1) * route, ahead), -min(rng.uniform(0.5, 1.5), behind)
+        else:  # from behind it to past the goal
+            a, b = -min(rng.uniform(0.6, 1.5), behind), min(route + rng.uniform(0.5, 1.5), ahead)
+        if abs(a - b) < 1.0:
+            continue
+        q = (_r(start[0] + a * ux - side * uy), _r(start[1] + a * uy + side * ux))
+        g = (_r(start[0] + b * ux - side * uy), _r(start[1] + b * uy + side * ux))
+        if _crowds(p, q, radius, start, goal, placed):
+            continue
+        if _line_wall_gap(grid, q, g, max(2, int(abs(a - b) / 0.05))) < radius + jit + 0.02:
+            continue  # a wall in the lane
+        return _walker(rng, p, motion, q, radius, speed, g, "respawn")
+    return None
+
+
+def _ray_room_extent(o: tuple[float, float], u: tuple[float, float], hx: float, hy: float) -> float:
+    """How far the ray from ``o`` along the unit vector ``u`` stays within ``|x| <= hx, |y| <= hy``."""
+    far = math.inf
+    for c, d, h in ((o[0], u[0], hx), (o[1], u[1], hy)):
+        if abs(d) > 1e-9:
+            far = min(far, ((h if d > 0 else -h) - c) / d)
+    return max(0.0, far)
+
+
+def _crowds(
+    p: GeneratorParams,
+    q: tuple[float, float],
+    radius: float,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    placed: list[tuple[tuple[float, float], float]],
+) -> bool:
+    """Whether a member at ``q`` would stand too near the robot's start, the goal or a placed member."""
+    jit = p.jitter_position_m
+    return (
+        math.dist(q, start) <= p.crowd_clearance_m + radius + ROBOT_RADIUS_M + jit
+        or math.dist(q, goal) <= p.crowd_clearance_m + radius + jit
+        or any(math.dist(q, c) < radius + r + 2 * jit + 0.02 for c, r in placed)
+    )
 
 
 def _line_wall_gap(grid: _Grid, a: tuple[float, float], b: tuple[float, float], n: int) -> float:

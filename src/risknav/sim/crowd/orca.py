@@ -728,9 +728,14 @@ class OrcaCrowd(CrowdModel):
         idx = self.indices
         others_mask = state.active.copy()
         others_mask[idx[self.plan.waiting]] = False
-        others = np.vstack([state.robot_position.reshape(1, 2), state.positions[others_mask]])
-        other_radii = np.concatenate([[state.robot_radius_m], state.radii[others_mask]])
-        rows = self.plan.respawn(pos, state.radii[idx], others, other_radii)
+        rows = self.plan.respawn(
+            pos,
+            state.radii[idx],
+            state.positions[others_mask],
+            state.radii[others_mask],
+            state.robot_position.reshape(2),
+            float(state.robot_radius_m),
+        )
         if rows.size == 0:
             return state.velocities
         state.positions[idx[rows]] = pos[rows]

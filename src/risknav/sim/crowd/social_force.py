@@ -638,9 +638,14 @@ class SocialForceCrowd(CrowdModel):
         active disc (the waiting pedestrians themselves are about to leave, so they do not count)."""
         keep = state.active.copy()
         keep[self.indices[self.plan.waiting]] = False
-        others = np.vstack([np.reshape(state.robot_position, (1, 2)), state.positions[keep]])
-        other_radii = np.concatenate([[float(state.robot_radius_m)], state.radii[keep]])
-        rows = self.plan.respawn(positions, state.radii[self.indices], others, other_radii)
+        rows = self.plan.respawn(
+            positions,
+            state.radii[self.indices],
+            state.positions[keep],
+            state.radii[keep],
+            np.reshape(state.robot_position, 2),
+            float(state.robot_radius_m),
+        )
         if rows.size == 0:
             return
         state.positions[self.indices[rows]] = positions[rows]

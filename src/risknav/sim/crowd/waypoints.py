@@ -18,6 +18,11 @@ from risknav.types import FloatArray
 
 ON_ARRIVAL = ("stop", "loop", "respawn")
 STOP, LOOP, RESPAWN = 0, 1, 2
+RESPAWN_GAP_M = 0.05
+"""A respawning pedestrian waits until its start is this clear (edge to edge) of every other disc."""
+RESPAWN_ROBOT_GAP_M = 1.0
+"""... and this clear of the robot: a person entering the scene does not appear within a step of it,
+walking into it, where no robot could have avoided them (docs/crowds.md, "Respawning")."""
 
 
 @numba.njit(cache=True)
@@ -133,17 +138,28 @@ class WaypointPlan:
         )
 
     def respawn(
-        self, positions: FloatArray, radii: FloatArray, others: FloatArray, other_radii: FloatArray
+        self,
+        positions: FloatArray,
+        radii: FloatArray,
+        others: FloatArray,
+        other_radii: FloatArray,
+        robot: FloatArray | None = None,
+        robot_radius_m: float = 0.0,
     ) -> NDArray[np.int64]:
-        """Put waiting pedestrians back at their start where it is clear of ``others`` (robot and discs);
-        writes ``positions`` in place and returns the rows that respawned."""
+        """Put waiting pedestrians back at their start where it is clear of ``others`` (discs) by
+        ``RESPAWN_GAP_M`` and of the robot by ``RESPAWN_ROBOT_GAP_M``; writes ``positions`` in place and
+        returns the rows that respawned."""
         if not self.waiting.any():
             return np.zeros(0, dtype=np.int64)
         rows = np.flatnonzero(self.waiting)
         done = []
         for i in rows:
+            if robot is not None:
+                near = math.dist(robot, self.starts[i]) - robot_radius_m - radii[i]
+                if near <= RESPAWN_ROBOT_GAP_M:
+                    continue
             gap = np.hypot(*(others - self.starts[i]).T) - other_radii - radii[i]
-            if gap.size == 0 or gap.min() > 0.05:
+            if gap.size == 0 or gap.min() > RESPAWN_GAP_M:
                 positions[i] = self.starts[i]
                 self.current[i] = 0
                 self.waiting[i] = False
