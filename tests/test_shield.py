@@ -131,3 +131,58 @@ def test_the_filter_intervenes_only_near_something() -> None:
     run_episode(env, pol, 5)
     s = pol.shield
     assert s.calls > 0 and 0 <= s.interventions < s.calls
+
+
+def test_the_escape_test_keeps_a_way_out_from_a_faster_walker_behind() -> None:
+    """A walker 0.55 m behind, faster than the robot, on its line: the plain filter slows the robot
+    (the slow action fails its test), the escape test (escape_s) sends the first command of a way out
+    (turn towards a heading, then straight) that stays clear for the whole escape horizon."""
+    from risknav.agents.shield import _ways_out
+
+    tracks = _tracks((-0.55, 0.0, 0.3, 0.0, 0.15))
+    ego = EgoState(Pose2D(0.0, 0.0, 0.0), 0.11, 0.0, 0.105)
+    slow = np.array([-0.5, 0.0], dtype=np.float32)
+    plain, escaping = ScanShield(), ScanShield(config=ShieldConfig(escape_s=2.4))
+    a = plain.filter(slow, _empty_scan(), tracks, ego)
+    b = escaping.filter(slow, _empty_scan(), tracks, ego)
+    assert plain.interventions == escaping.interventions == 1 and not np.allclose(a, b)
+    ways, commands = _ways_out((0.0, 0.0, 0.0), escaping.speeds, escaping.robot, escaping.escape_steps)
+    first, _ = first_contact(ways, 0.105 + 0.03, tracks, np.zeros((0, 2)), escaping.robot.dt_s)
+    same = np.flatnonzero(np.hypot(*(commands - b).T) < 1e-6)  # ways that start with that command
+    assert same.size and (first[same] >= escaping.escape_steps).any()
+    chosen = int(same[first[same] >= escaping.escape_steps][0])
+    # a way out is the same manoeuvre one period later: its path from there is the rest of this one
+    pose = (*ways[chosen, 0], float(commands[chosen, 1]) * escaping.robot.max_w_radps * escaping.robot.dt_s)
+    later, _ = _ways_out(pose, escaping.speeds, escaping.robot, escaping.escape_steps - 1)
+    np.testing.assert_allclose(later[chosen], ways[chosen, 1:], atol=1e-9)
+    # nothing near: the escape test is as inert as the filter
+    out = escaping.filter(slow, _empty_scan(), TrackSet.empty(), ego)
+    assert np.array_equal(out, slow) and escaping.interventions == 1
+
+
+def test_the_record_of_a_filter_without_the_escape_test_is_what_it_always_was() -> None:
+    assert "escape_s" not in ShieldConfig().record()
+    with_escape = ShieldConfig(escape_s=2.4)
+    assert with_escape.record()["escape_s"] == 2.4
+    assert ShieldConfig.from_record(with_escape.record()) == with_escape
+    assert ShieldConfig.from_record(ShieldConfig().record()) == ShieldConfig()
+    with pytest.raises(ConfigError, match="escape_s"):
+        ShieldConfig(escape_s=-1.0)
+
+
+def test_a_spec_sets_the_filters_constants_and_workers_rebuild_it() -> None:
+    spec = "shield?escape_s=2.4:pretrained:k1"
+    pol = load_policy(spec)
+    assert isinstance(pol, ShieldedPolicy) and pol.config == ShieldConfig(escape_s=2.4) and pol.name == spec
+    assert ShieldedPolicy(load_policy("pretrained:k1"), ShieldConfig(escape_s=2.4)).name == spec
+    one = evaluate(spec, "overtaken-unaware", 2, 123, progress=False)
+    two = evaluate(spec, "overtaken-unaware", 2, 123, workers=2, progress=False)
+    assert one["per_episode"] == two["per_episode"] and one["shield"]["escape_s"] == 2.4
+    for bad, message in (
+        ("shield?escape=2:pretrained:k1", "unknown shield option 'escape'"),
+        ("shield?escape_s=soon:pretrained:k1", "needs a number"),
+        ("shield?escape_s=-1:pretrained:k1", "escape_s"),
+        ("shield?escape_s=2.4:shield:pretrained:k1", "one policy spec"),
+    ):
+        with pytest.raises(ConfigError, match=message):
+            load_policy(bad)

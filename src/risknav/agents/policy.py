@@ -61,16 +61,17 @@ def pretrained_names() -> list[str]:
 
 def load_policy(spec: str) -> Policy:
     """Resolve ``spec`` to a policy; unknown names and missing files raise :class:`ConfigError`."""
-    if spec.startswith("shield:"):
-        from risknav.agents.shield import ShieldedPolicy
+    if spec.startswith(("shield:", "shield?")):
+        from risknav.agents.shield import ShieldConfig, ShieldedPolicy
 
-        inner = spec.split(":", 1)[1]
-        if not inner or inner.startswith("shield:"):
+        head, _, inner = spec.partition(":")
+        if not inner or inner.startswith(("shield:", "shield?")):
             raise ConfigError(f"'{spec}': shield: takes one policy spec (shield:pretrained:k1, say)")
+        config = ShieldConfig.from_query(head.partition("?")[2], spec)
         policy = load_policy(inner)
         if isinstance(policy, ShieldedPolicy):
             raise ConfigError(f"'{spec}': {inner} already drives behind its own shield (its file says so)")
-        return ShieldedPolicy(policy)
+        return ShieldedPolicy(policy, config, name=spec)
     if spec.startswith("baseline:"):
         from risknav.agents.baselines import make_baseline
 

@@ -39,7 +39,6 @@ from risknav.types import EgoState, FloatArray, Scan, TrackSet
 if TYPE_CHECKING:
     from risknav.env.crowd_nav_env import CrowdNavEnv
 
-PREFIX = "shield:"
 
 
 @dataclass(frozen=True)
@@ -51,10 +50,17 @@ class ShieldConfig:
     moving_mps: float = 0.05  # a track faster than this is predicted; its scan returns are not static
     speeds: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_v (the robot cannot reverse)
     turns: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_w
+    escape_s: float = 0.0  # > 0: also require that after one period of the action a grid command passes
+    # this long (the robot keeps a way out); 0: off, the filter of the shipped v18 files
 
     def record(self) -> dict[str, Any]:
-        """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+        """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
+        Without the escape test (``escape_s`` 0) the record is what it was before that test existed, so
+        files, results and cached pool rows of that filter keep matching it."""
+        out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+        if not self.escape_s:
+            del out["escape_s"]
+        return out
 
     @classmethod
     def from_record(cls, record: dict[str, Any]) -> ShieldConfig:
@@ -62,9 +68,40 @@ class ShieldConfig:
         values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in record.items()}
         return cls(**values)
 
+    def spec_prefix(self) -> str:
+        """How a policy spec names this filter: ``shield:``, or ``shield?key=value&...:`` with the
+        numeric constants that differ from the defaults (what ``load_policy`` and a worker rebuild)."""
+        default = ShieldConfig()
+        changed = [
+            f"{k}={getattr(self, k)!r}" for k in _QUERY_KEYS if getattr(self, k) != getattr(default, k)
+        ]
+        if self.speeds != default.speeds or self.turns != default.turns:
+            raise ConfigError("shield: a command grid other than the default has no spec")
+        return "shield" + ("?" + "&".join(changed) if changed else "") + ":"
+
+    @classmethod
+    def from_query(cls, query: str, spec: str = "") -> ShieldConfig:
+        """The constants of a spec's ``key=value&...`` (numeric keys only); a bad one is a ``ConfigError``."""
+        values: dict[str, Any] = {}
+        for item in filter(None, query.split("&")):
+            key, _, value = item.partition("=")
+            if key not in _QUERY_KEYS:
+                raise ConfigError(
+                    f"'{spec}': unknown shield option '{key}' (known: {', '.join(_QUERY_KEYS)})"
+                )
+            try:
+                values[key] = float(value)
+            except ValueError:
+                raise ConfigError(f"'{spec}': shield option {key} needs a number, got '{value}'") from None
+        return cls(**values)
+
     def __post_init__(self) -> None:
-        if not (self.horizon_s > 0 and self.margin_m >= 0 and self.moving_mps >= 0):
-            raise ConfigError("shield: horizon_s must be > 0, margin_m and moving_mps >= 0")
+        if not (self.horizon_s > 0 and self.margin_m >= 0 and self.moving_mps >= 0 and self.escape_s >= 0):
+            raise ConfigError("shield: horizon_s must be > 0, margin_m, moving_mps and escape_s >= 0")
+
+
+_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s")
+"""The constants a ``shield?key=value:`` spec may set."""
 
 
 def _commands_grid(cfg: ShieldConfig) -> NDArray[np.float64]:
@@ -91,6 +128,41 @@ def _arcs(
         straight[:, None], v[:, None] * t[None, :] * math.sin(th0), -r * (np.cos(th) - math.cos(th0))
     )
     return np.stack([x0 + dx, y0 + dy], axis=-1)
+
+
+HEADINGS = 16
+"""World headings of the ways out the escape test tries (``escape_s``)."""
+
+
+def _ways_out(
+    pose: tuple[float, float, float], speeds: NDArray[np.float64], robot: RobotConfig, steps: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each speed x each of ``HEADINGS`` world headings: turn towards the heading as fast as the robot
+    turns, then drive straight along it. Returns the centres ``(C, steps, 2)`` and each way's first
+    command, normalised. A way out is the same manoeuvre one period later (towards the same heading), so
+    one that passes now is still there to take next period, unlike a command held for seconds, which
+    turns in a circle."""
+    psi = 2.0 * math.pi * np.arange(HEADINGS) / HEADINGS
+    v = np.repeat(speeds * robot.max_v_mps, HEADINGS)
+    target = np.tile(psi, speeds.size)
+    x = np.full(v.size, pose[0])
+    y = np.full(v.size, pose[1])
+    th = np.full(v.size, pose[2])
+    out = np.empty((v.size, steps, 2))
+    first = np.empty((v.size, 2))
+    turn = robot.max_w_radps * robot.dt_s
+    for k in range(steps):  # sub-step exact enough at 0.15 s: heading changes at most max_w * dt a step
+        err = (target - th + math.pi) % (2.0 * math.pi) - math.pi
+        w = np.clip(err, -turn, turn) / robot.dt_s
+        if k == 0:
+            first[:, 0] = 2.0 * v / robot.max_v_mps - 1.0
+            first[:, 1] = w / robot.max_w_radps
+        mid = th + 0.5 * w * robot.dt_s
+        x = x + v * robot.dt_s * np.cos(mid)
+        y = y + v * robot.dt_s * np.sin(mid)
+        th = th + w * robot.dt_s
+        out[:, k, 0], out[:, k, 1] = x, y
+    return out, first
 
 
 def _static_points(scan: Scan, pose: tuple[float, float, float], moving: TrackSet) -> FloatArray:
@@ -147,6 +219,8 @@ class ScanShield:
         self.robot = robot or RobotConfig()
         self.cfg = config or ShieldConfig()
         self.steps = max(1, int(math.ceil(self.cfg.horizon_s / self.robot.dt_s - 1e-9)))
+        self.escape_steps = int(math.ceil(self.cfg.escape_s / self.robot.dt_s - 1e-9))
+        self.speeds = np.array([f for f in self.cfg.speeds if f > 0] or [1.0], dtype=np.float64)
         self.grid = _commands_grid(self.cfg)
         self.interventions = 0
         self.calls = 0
@@ -167,24 +241,66 @@ class ScanShield:
         )
         moving = _subset(tracks, speed > self.cfg.moving_mps)
         static = _static_points(scan, pose, moving) if scan is not None else np.zeros((0, 2))
+        radius = ego.radius_m + self.cfg.margin_m
+        # what no tested path can reach is left out (exactly: the robot's centre moves at most max_v per
+        # second, a track at its own speed, over one period and the horizon)
+        reach_s = (max(self.steps, self.escape_steps) + 1) * self.robot.dt_s
+        here = np.array(pose[:2])
+        if static.shape[0]:
+            static = static[np.hypot(*(static - here).T) <= radius + self.robot.max_v_mps * reach_s + 1e-6]
+        if len(moving):
+            gap = np.hypot(*(moving.positions_world - here).T) - moving.radii_m - radius
+            closing = (self.robot.max_v_mps + np.hypot(*moving.velocities_world.T)) * reach_s
+            moving = _subset(moving, gap <= closing + 1e-6)
         if not len(moving) and not static.shape[0]:
             return np.asarray(action, dtype=np.float32)
-        radius = ego.radius_m + self.cfg.margin_m
         candidates = np.vstack([a[None, :], self.grid])
+        escape = self.escape_steps > 0
         first, clear = first_contact(
             _arcs(pose, candidates, self.robot, self.steps), radius, moving, static, self.robot.dt_s
         )
-        if first[0] >= self.steps:
+        passing = first >= self.steps
+        if passing[0] and (not escape or self._escapes(pose, a, radius, moving, static)):
             return np.asarray(action, dtype=np.float32)
         self.interventions += 1
         near = np.hypot(candidates[:, 0] - a[0], candidates[:, 1] - a[1])
-        passing = first >= self.steps
+        if escape:  # the ways out that pass, the one whose first command is nearest the action
+            ways, commands = _ways_out(pose, self.speeds, self.robot, self.escape_steps)
+            first_way, _ = first_contact(ways, radius, moving, static, self.robot.dt_s)
+            ok = first_way >= self.escape_steps
+            if ok.any():
+                gap = np.hypot(commands[:, 0] - a[0], commands[:, 1] - a[1])
+                return commands[int(np.argmin(np.where(ok, gap, np.inf)))].astype(np.float32)  # type: ignore[no-any-return]
         if passing.any():
             best = int(np.argmin(np.where(passing, near, np.inf)))
         else:
             best = int(np.lexsort((near, -clear, -first))[0])
         chosen: NDArray[np.float32] = candidates[best].astype(np.float32)
         return chosen
+
+    def _escapes(
+        self,
+        pose: tuple[float, float, float],
+        action: NDArray[np.float64],
+        radius: float,
+        moving: TrackSet,
+        static: FloatArray,
+    ) -> bool:
+        """Whether, after one control period of ``action`` from ``pose``, a way out (:func:`_ways_out`)
+        passes the test for ``escape_s`` (the tracks one period further on): the robot is not driven
+        where it can no longer get out of the way of what comes at it."""
+        ((x, y),) = _arcs(pose, action[None, :], self.robot, 1)[0]
+        w = float(np.clip(action[1], -1.0, 1.0)) * self.robot.max_w_radps
+        later = TrackSet(
+            ids=moving.ids,
+            positions_world=moving.positions_world + self.robot.dt_s * moving.velocities_world,
+            velocities_world=moving.velocities_world,
+            radii_m=moving.radii_m,
+        )
+        then = (float(x), float(y), pose[2] + w * self.robot.dt_s)
+        ways, _ = _ways_out(then, self.speeds, self.robot, self.escape_steps)
+        first, _ = first_contact(ways, radius, later, static, self.robot.dt_s)
+        return bool((first >= self.escape_steps).any())
 
 
 def _subset(tracks: TrackSet, keep: NDArray[np.bool_]) -> TrackSet:
@@ -203,10 +319,11 @@ class ShieldedPolicy:
 
     def __init__(self, inner: Policy, config: ShieldConfig | None = None, name: str | None = None) -> None:
         self.inner = inner
-        self.name = PREFIX + inner.name if name is None else name  # what load_policy rebuilds it from
+        self.config = config or ShieldConfig()
+        # what load_policy (and an evaluation worker) rebuilds it from
+        self.name = self.config.spec_prefix() + inner.name if name is None else name
         self.observation: ObservationSpec = inner.observation
         self.observation_size = inner.observation_size
-        self.config = config or ShieldConfig()
         self.shield = ScanShield(config=self.config)
         self.env: CrowdNavEnv | None = None
         self.meta: dict[str, Any] = dict(getattr(inner, "meta", {}))

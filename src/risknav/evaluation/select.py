@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from risknav.agents.policy import load_policy
-from risknav.agents.shield import ShieldedPolicy
+from risknav.agents.shield import ShieldConfig, ShieldedPolicy
 from risknav.agents.td3 import load_policy_file, weights_digest, with_header
 from risknav.agents.train import TrainConfig
 from risknav.config import VALIDATION_SEED, from_mapping
@@ -96,15 +96,17 @@ def score_on_set(
     path: Path | str,
     plan: list[tuple[str, Scenario, int]],
     workers: int,
-    shield: bool = False,
+    shield: bool | ShieldConfig = False,
 ) -> dict[str, Any]:
     """Score a checkpoint (or a ``baseline:NAME``) on a validation set: ``(group, scenario, episodes)``
-    triples; with ``shield``, behind the scan-only safety filter (``shield:``, its default constants)."""
+    triples; with ``shield``, behind the scan-only safety filter (``shield:``: its default constants, or
+    the given ones), unless the file drives behind its own (its header says so)."""
     policy: Any = path
     if not isinstance(path, str):  # a file: behind the filter its header names (a run trained behind it)
         policy = load_policy(str(path))
-    if shield and not isinstance(policy, ShieldedPolicy):
-        policy = load_policy(f"shield:{path}")
+    config = _shield_config(shield)
+    if config is not None and not isinstance(policy, ShieldedPolicy):
+        policy = load_policy(f"{config.spec_prefix()}{path}")  # by name: workers rebuild it from that
     success: dict[str, float] = {}
     groups: dict[str, list[float]] = {}
     collisions = 0.0
@@ -212,7 +214,7 @@ def _rank_on_set(
     episodes: int,
     room_episodes: int,
     out_dir: Path,
-    shield: bool = False,
+    shield: bool | ShieldConfig = False,
 ) -> dict[str, Any]:
     """Score ``(label, policy file)`` candidates on ``plan`` (``shield``: each behind the safety filter),
     rank them (mean over groups, then the worst group, then fewer collisions), copy the best to
@@ -335,7 +337,7 @@ def select_pool(
     finalists: int = 0,
     final_rooms: int | None = None,
     references: tuple[str, ...] = (),
-    shield: bool = False,
+    shield: bool | ShieldConfig = False,
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
     (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
@@ -410,11 +412,17 @@ def _compact(row: dict[str, Any]) -> dict[str, Any]:
     return {k: row[k] for k in keep if k in row}
 
 
-def _shield_record(shield: bool) -> dict[str, Any] | None:
-    """What a summary (and a shipped file's header) records of the filter: its constants, or None."""
-    from risknav.agents.shield import ShieldConfig
+def _shield_config(shield: bool | ShieldConfig) -> ShieldConfig | None:
+    """``True``: the filter's default constants; a config: those; ``False``: no filter."""
+    if isinstance(shield, ShieldConfig):
+        return shield
+    return ShieldConfig() if shield else None
 
-    return ShieldConfig().record() if shield else None
+
+def _shield_record(shield: bool | ShieldConfig) -> dict[str, Any] | None:
+    """What a summary (and a shipped file's header) records of the filter: its constants, or None."""
+    config = _shield_config(shield)
+    return None if config is None else config.record()
 
 
 def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
@@ -504,6 +512,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "winner with it",
     )
     parser.add_argument(
+        "--shield-escape",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --shield: the filter's escape test, seconds (ShieldConfig.escape_s; default 0, off)",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -534,6 +549,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
+    if args.shield_escape and not args.shield:
+        raise ValueError("--shield-escape needs --shield")
     tests = tuple(args.tests) if args.tests else None
     if args.pool:
         if args.run_dir or not args.out:
@@ -551,7 +568,7 @@ def run(args: argparse.Namespace) -> int:
             args.finalists,
             args.final_rooms,
             tuple(args.references),
-            args.shield,
+            ShieldConfig(escape_s=args.shield_escape) if args.shield else False,
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
