@@ -347,7 +347,8 @@ def test_lane_validation_rooms_walk_blind_pedestrians_along_the_route() -> None:
             else:
                 others += 1
     assert towards > 2 * with_robot > 0 and towards + with_robot > others / 2
-    # the option off: the same preset's rooms have no lanes, and rooms without it are unchanged
+    # the option draws numbers only when it is on (so rooms of presets without it are unchanged, which
+    # the fingerprint test above checks): turned off, the same seed gives another room
     from dataclasses import replace
 
     assert generated_scenario(5, replace(p, lane_probability=0.0)) != generated_scenario(5, p)

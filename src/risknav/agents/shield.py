@@ -17,6 +17,14 @@ sends the command whose first contact comes latest (ties: the one with the most 
 nearest). The robot cannot back up (SPEC 1), so 'latest contact' is the best it can do when a faster
 pedestrian walks into it from behind.
 
+With ``escape_s`` > 0 (off by default; ``shield?escape_s=2.4:SPEC``) an action must also leave the robot a
+way out: after one period of it, one of a fixed set of manoeuvres (each speed of the grid but 0 x 16 world
+headings: turn towards the heading, then straight on) must stay clear for ``escape_s``. An action that
+fails is replaced by the first command of the passing way out nearest it, and only when none passes does
+the grid decide as above. It notices a faster walker closing in from behind while there is still room to
+step aside, which the horizon test alone notices only once no command is left (docs/design.md, "A way
+out").
+
 It is a filter, not a planner: it never steers towards the goal, and with nothing in range it is inert.
 The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
 """
@@ -40,7 +48,6 @@ if TYPE_CHECKING:
     from risknav.env.crowd_nav_env import CrowdNavEnv
 
 
-
 @dataclass(frozen=True)
 class ShieldConfig:
     """The filter's constants (SI units)."""
@@ -50,8 +57,7 @@ class ShieldConfig:
     moving_mps: float = 0.05  # a track faster than this is predicted; its scan returns are not static
     speeds: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_v (the robot cannot reverse)
     turns: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_w
-    escape_s: float = 0.0  # > 0: also require that after one period of the action a grid command passes
-    # this long (the robot keeps a way out); 0: off, the filter of the shipped v18 files
+    escape_s: float = 0.0  # > 0: an action must also leave a way out (_ways_out) clear this long; 0: off
 
     def record(self) -> dict[str, Any]:
         """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
