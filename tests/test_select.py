@@ -216,6 +216,34 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
     assert scored[4:] == ["a", "b", "c"]
 
 
+def test_a_pool_stopped_half_way_resumes_with_what_it_had_scored(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+
+    scored: list[str] = []
+
+    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+        if path.parent.name == "c" and "c" not in scored:
+            scored.append("c")
+            raise KeyboardInterrupt  # the session stops while c is being scored
+        scored.append(path.parent.name)
+        return _scored(path.name, 0.5, plan)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = []
+    for name in "abc":
+        _run_with_selected(tmp_path / name, 1.0, name)
+        runs.append(str(tmp_path / name))
+    out = tmp_path / "pool"
+    select_mod.select_pool(runs[:1], out, 1, 1, ("train",), 1, 1)  # a is scored and kept
+    with pytest.raises(KeyboardInterrupt):
+        select_mod.select_pool([runs[1], runs[2], runs[0]], out, 1, 1, ("train",), 1, 1)
+    partial = json.loads((out / "selection.json").read_text())
+    assert partial["complete"] is False and {c["source"] for c in partial["candidates"]} == {runs[0], runs[1]}
+    summary = select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1)
+    assert scored == ["a", "b", "c", "c"] and "complete" not in summary  # only c again
+    assert [c["source"] for c in summary["candidates"]] == runs
+
+
 def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     import risknav.evaluation.select as select_mod
 

@@ -223,7 +223,8 @@ def _rank_on_set(
     simulator (``DYNAMICS_REVISION``), from a file with the same digest, keeps its rates instead of
     being re-run (the episodes are seeded, so they would come out the same), and only the scenarios of
     ``plan`` that its row lacks are scored: a pool grows in candidates and in validation groups without
-    rescoring."""
+    rescoring. The file is rewritten after each newly scored candidate (``"complete": false`` until the
+    end), so a pool stopped half-way resumes with what it had scored."""
     validation = sorted({s.name for _, s, _ in plan})
     done: dict[tuple[str, str], dict[str, Any]] = {}
     previous = out_dir / "selection.json"
@@ -236,10 +237,19 @@ def _rank_on_set(
             old.get("dynamics", 1),
         ) == (episodes, room_episodes, _shield_record(shield), DYNAMICS_REVISION):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
-    rows = []
+    head = {
+        "episodes_per_scenario": episodes,
+        "episodes_per_room": room_episodes,
+        "validation_seed": VALIDATION_SEED,
+        "validation": validation,
+        "shield": _shield_record(shield),
+        "dynamics": DYNAMICS_REVISION,
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
     for label, path in candidates:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        kept = done.get((label, digest))
+        kept = done.pop((label, digest), None)
         if kept is not None and not set(kept.get("success", {})) <= set(validation):
             kept = None  # scored on scenarios this set no longer has: its collision count cannot be split
         missing = plan if kept is None else [t for t in plan if t[1].name not in kept["success"]]
@@ -248,6 +258,9 @@ def _rank_on_set(
             row = _merged(row, score_on_set(path, missing, workers, shield=shield), plan)
         row = {key: label, **row, "sha256": digest, "weights_sha256": weights_digest(path)}
         rows.append(row)
+        if missing:  # after each newly scored row, so a stopped pool resumes where it was (rows kept)
+            _write_json(out_dir / "selection.json", {**head, "complete": False, "selected": None,
+                                                     "candidates": rows + list(done.values())})  # fmt: skip
         groups = "  ".join(f"{g} {v:.3f}" for g, v in row["groups"].items())
         note = "" if kept is None else "  (kept)" if not missing else f"  (kept, {len(missing)} scored)"
         print(
@@ -255,20 +268,17 @@ def _rank_on_set(
             flush=True,
         )
     best = max(rows, key=_rank_key)
-    out_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(dict(candidates)[best[key]], out_dir / "selected.npz")
-    summary = {
-        "episodes_per_scenario": episodes,
-        "episodes_per_room": room_episodes,
-        "validation_seed": VALIDATION_SEED,
-        "validation": validation,
-        "shield": _shield_record(shield),
-        "dynamics": DYNAMICS_REVISION,
-        "selected": best[key],
-        "candidates": rows,
-    }
-    (out_dir / "selection.json").write_text(json.dumps(summary, indent=1))
+    summary = {**head, "selected": best[key], "candidates": rows}
+    _write_json(out_dir / "selection.json", summary)
     return summary
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` so that a reader (or a stop half-way) never sees half a file."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)
 
 
 def _merged(
