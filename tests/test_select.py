@@ -81,6 +81,13 @@ def _run_with_selected(run: Path, forward_bias: float, commit: str) -> None:
     _policy(run / "selected.npz", forward_bias)
 
 
+def _runs(tmp_path: Path, biases: dict[str, float]) -> list[str]:
+    """Run folders ``tmp_path/NAME`` (each with a selected policy of that forward bias, its commit NAME)."""
+    for name, bias in biases.items():
+        _run_with_selected(tmp_path / name, bias, name)
+    return [str(tmp_path / name) for name in biases]
+
+
 def test_pool_chooses_among_runs_on_one_validation_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     import risknav.agents.policy as policy_mod
     from risknav.agents.policy import load_policy
@@ -198,10 +205,7 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
         return _scored(path.name, score, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
-    runs = []
-    for name, bias in (("a", -5.0), ("b", 5.0), ("c", 1.0)):
-        _run_with_selected(tmp_path / name, bias, name)
-        runs.append(str(tmp_path / name))
+    runs = _runs(tmp_path, {"a": -5.0, "b": 5.0, "c": 1.0})
     out = tmp_path / "pool"
     select_mod.select_pool(runs[:2], out, 1, 1, ("train",), 1, 1)
     assert scored == ["a", "b"]
@@ -229,10 +233,7 @@ def test_a_pool_stopped_half_way_resumes_with_what_it_had_scored(tmp_path: Path,
         return _scored(path.name, 0.5, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
-    runs = []
-    for name in "abc":
-        _run_with_selected(tmp_path / name, 1.0, name)
-        runs.append(str(tmp_path / name))
+    runs = _runs(tmp_path, dict.fromkeys("abc", 1.0))
     out = tmp_path / "pool"
     select_mod.select_pool(runs[:1], out, 1, 1, ("train",), 1, 1)  # a is scored and kept
     with pytest.raises(KeyboardInterrupt):
@@ -260,10 +261,7 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
         return _scored(path.name, score, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
-    runs = []
-    for name in "abc":
-        _run_with_selected(tmp_path / name, 1.0, name)
-        runs.append(str(tmp_path / name))
+    runs = _runs(tmp_path, dict.fromkeys("abc", 1.0))
     out = tmp_path / "pool"
     refs = ("baseline:go-to-goal",)
     summary = select_mod.select_pool(runs, out, 2, 1, ("generated", "train"), 1, 1, 2, None, refs)
@@ -307,10 +305,7 @@ def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypa
         return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
-    runs = []
-    for name, bias in (("a", -5.0), ("b", 5.0)):
-        _run_with_selected(tmp_path / name, bias, name)
-        runs.append(str(tmp_path / name))
+    runs = _runs(tmp_path, {"a": -5.0, "b": 5.0})
     out = tmp_path / "pool"
     select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1)
     summary = select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1, shield=True)

@@ -106,7 +106,9 @@ def score_on_set(
         policy = load_policy(str(path))
     config = _shield_config(shield)
     if config is not None and not isinstance(policy, ShieldedPolicy):
-        policy = load_policy(f"{config.spec_prefix()}{path}")  # by name: workers rebuild it from that
+        inner = load_policy(policy) if isinstance(policy, str) else policy
+        # named as its spec: evaluation workers rebuild it from that name
+        policy = ShieldedPolicy(inner, config, name=f"{config.spec_prefix()}{path}")
     success: dict[str, float] = {}
     groups: dict[str, list[float]] = {}
     collisions = 0.0
