@@ -57,12 +57,14 @@ POOL_VALIDATION = (
     "generated-corridor-blind",
     "generated-crowd-blind",
     "generated-lane-blind",
+    "generated-replay",
 )
 """The validation set a pool of runs is ranked on (``--pool`` without ``--tests``): the generated presets
 the recipes train on, a generated counterpart of each kind of crowd the targets name that they do not
 (``generated-fast`` for the v1 fast tests, ``generated-corridor-blind``, ``generated-crowd-blind`` and
-``generated-lane-blind`` for the social suite's blind walkers), and the two training crowds on validation
-seeds; rooms from the default generator."""
+``generated-lane-blind`` for the social suite's blind walkers, ``generated-replay`` for its replayed
+scenes, every room over a training-only recording), and the two training crowds on validation seeds;
+rooms from the default generator."""
 
 
 def checkpoints(run_dir: Path, min_steps: int = 0) -> list[Path]:
