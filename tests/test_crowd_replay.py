@@ -17,6 +17,8 @@ from risknav.config import ConfigError
 from risknav.sim.crowd import CompositeCrowd
 from risknav.sim.crowd.base import CrowdState
 from risknav.sim.crowd.replay import (
+    CATCH_UP_FRACTION,
+    CATCH_UP_MPS,
     PARK_ORIGIN_M,
     PARK_SPACING_M,
     Recording,
@@ -353,14 +355,34 @@ def test_an_entering_pedestrian_appears_at_its_recorded_point(tmp_path: Path) ->
     assert not loop.state.active[2]
 
 
-def test_drift_is_corrected_in_one_period(tmp_path: Path) -> None:
+def test_a_small_drift_is_corrected_in_one_period(tmp_path: Path) -> None:
+    rows = [(0, 1, -1.0, 0.0), (250, 1, 1.0, 0.0)]  # 0.2 m/s: catch-up up to 0.15 m/s, 0.015 m a period
+    loop = Loop(episode(load_recording(write(tmp_path, rows))))
+    for _ in range(5):
+        loop.step()
+    loop.state.positions[0] += (0.006, -0.012)  # a wall slid it
+    loop.step()
+    np.testing.assert_allclose(loop.state.positions[0], [-1.0 + 6 * 0.02, 0.0], atol=1e-12)
+
+
+def test_a_pedestrian_held_back_further_walks_on_and_catches_up_slowly(tmp_path: Path) -> None:
+    # walking +x at 0.2 m/s; a wall of the room (which the recording walked through) held it 0.6 m back
     rows = [(0, 1, -1.0, 0.0), (250, 1, 1.0, 0.0)]
     loop = Loop(episode(load_recording(write(tmp_path, rows))))
     for _ in range(5):
         loop.step()
-    loop.state.positions[0] += (0.05, -0.2)  # a wall slid it
-    loop.step()
-    np.testing.assert_allclose(loop.state.positions[0], [-1.0 + 6 * 0.02, 0.0], atol=1e-12)
+    loop.state.positions[0] += (-0.6, 0.0)
+    cap = 0.2 + CATCH_UP_FRACTION * 0.2 + CATCH_UP_MPS  # its pace plus the most it makes up
+    lags = [0.6]
+    for k in range(6, 60):
+        loop.update()
+        assert 0.2 - 1e-9 <= float(np.hypot(*loop.desired[0])) <= cap + 1e-9  # no leap
+        loop.integrate()
+        lags.append(-1.0 + 0.02 * k - float(loop.state.positions[0, 0]))
+    assert lags[1] == pytest.approx(0.6 - (cap - 0.2) * DT)
+    held = [lag for lag in lags if lag > 1e-9]
+    assert len(held) == 40 and all(b < a for a, b in zip(held, held[1:], strict=False))
+    assert lags[-1] == pytest.approx(0.0, abs=1e-12)  # then back on its track, at its pace
 
 
 def test_exclusion_near_start_and_goal_at_the_episode_start(tmp_path: Path) -> None:

@@ -11,9 +11,11 @@ disc inside the arena), leaves out those near the robot's start or the goal when
 and gives each visit an obstacle slot; a slot that has been free for a control step is reused, so the
 world allocates about as many slots as the most pedestrians present at once. A slot with nobody present
 is parked far outside the arena and marked inactive. Each control period a present pedestrian asks for
-the velocity that lands it exactly on its recorded position at the end of the period, so any drift (a
-wall slide) is corrected at once; one that enters is placed at its recorded point. Replayed pedestrians
-ignore the robot.
+the velocity that lands it exactly on its recorded position at the end of the period; one that a wall of
+the room held back (the recording walked through the wall; the arena's own walls never do, as a present
+disc is inside them) walks on at its recorded pace and makes up the lag at most half as fast again (plus
+0.05 m/s) rather than leaping back onto its track. One that enters is placed at its recorded point.
+Replayed pedestrians ignore the robot.
 
 Tracks and schedule are flat read-only numpy arrays, shared between copies of the model; the per-step
 work is one numba kernel over the slots (two binary searches each).
@@ -42,6 +44,10 @@ FRAMES_PER_S = 25.0  # recording time = frame / 25 s
 EXCLUDE_RADIUS_M = 0.3  # SPEC 3.6: pedestrians this near the robot's start or the goal are left out
 PARK_ORIGIN_M = 1.0e4  # parked slot i waits at (PARK_ORIGIN_M + PARK_SPACING_M * i, PARK_ORIGIN_M)
 PARK_SPACING_M = 10.0
+# A pedestrian a wall of the room held back (the recording walked through it) makes up the lag at most
+# this much faster than its recorded pace: the fraction of that pace plus a floor
+CATCH_UP_FRACTION = 0.5
+CATCH_UP_MPS = 0.05
 
 
 def _frozen(a: Any, dtype: Any) -> Any:
@@ -359,7 +365,9 @@ def _step_kernel(
     active: NDArray[np.bool_],
 ) -> None:
     """One control period for every slot. ``reset``: place everyone present at ``t`` and write the
-    interpolation's velocity; else write the desired velocity that lands on the recording at ``t + dt``."""
+    interpolation's velocity; else write the desired velocity that lands on the recording at ``t + dt``,
+    its catch-up (beyond the recorded velocity) at most ``CATCH_UP_FRACTION`` of the recorded speed plus
+    ``CATCH_UP_MPS``."""
     k = int(math.floor(t / schedule_dt + 0.5))
     t1 = t + dt
     for s in range(indices.size):
@@ -391,6 +399,16 @@ def _step_kernel(
                 x1, y1 = _at(ta, xy, _locate(ta, a, b, t1), t1)
                 out_velocity[i, 0] = (x1 - positions[i, 0]) / dt
                 out_velocity[i, 1] = (y1 - positions[i, 1]) / dt
+                # held back (a wall of the room that the recording walked through): walk on at the
+                # recorded pace and make up the lag at most CATCH_UP_* faster, not in one leap
+                x0, y0 = _at(ta, xy, _locate(ta, a, b, t), t)
+                vx, vy = (x1 - x0) / dt, (y1 - y0) / dt
+                cx, cy = out_velocity[i, 0] - vx, out_velocity[i, 1] - vy
+                c = math.hypot(cx, cy)
+                cap = CATCH_UP_FRACTION * math.hypot(vx, vy) + CATCH_UP_MPS
+                if c > cap:
+                    out_velocity[i, 0] = vx + cx * (cap / c)
+                    out_velocity[i, 1] = vy + cy * (cap / c)
             active[i] = True
         else:
             positions[i, 0], positions[i, 1] = park[s, 0], park[s, 1]
