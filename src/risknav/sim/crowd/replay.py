@@ -387,21 +387,25 @@ def _step_kernel(
         if j >= 0:
             p = v_ped[j]
             a, b = offsets[p], offsets[p + 1]
+            kk = _locate(ta, a, b, t)
+            x0, y0 = _at(ta, xy, kk, t)  # where the recording has it now
             if reset or current[s] != j:  # enters: appears at its recorded point
-                kk = _locate(ta, a, b, t)
-                positions[i, 0], positions[i, 1] = _at(ta, xy, kk, t)
+                positions[i, 0], positions[i, 1] = x0, y0
                 if reset:
                     h = ta[kk + 1] - ta[kk]
                     out_velocity[i, 0] = (xy[kk + 1, 0] - xy[kk, 0]) / h
                     out_velocity[i, 1] = (xy[kk + 1, 1] - xy[kk, 1]) / h
             if not reset:
-                # where the recording puts it at the period's end (past its last frame: the last segment on)
-                x1, y1 = _at(ta, xy, _locate(ta, a, b, t1), t1)
+                # where the recording puts it at the period's end (past its last frame: the last segment
+                # on); t1's segment is t's or a later one, as _locate would find it
+                k1 = kk
+                while k1 < b - 2 and ta[k1 + 1] <= t1:
+                    k1 += 1
+                x1, y1 = _at(ta, xy, k1, t1)
                 out_velocity[i, 0] = (x1 - positions[i, 0]) / dt
                 out_velocity[i, 1] = (y1 - positions[i, 1]) / dt
                 # held back (a wall of the room that the recording walked through): walk on at the
                 # recorded pace and make up the lag at most CATCH_UP_* faster, not in one leap
-                x0, y0 = _at(ta, xy, _locate(ta, a, b, t), t)
                 vx, vy = (x1 - x0) / dt, (y1 - y0) / dt
                 cx, cy = out_velocity[i, 0] - vx, out_velocity[i, 1] - vy
                 c = math.hypot(cx, cy)
