@@ -27,7 +27,7 @@ def _obs(
 
 
 def test_registry_and_names() -> None:
-    assert set(BASELINES) == {"go-to-goal", "cp-avoid", "oracle-mpc", "range-mpc"}
+    assert set(BASELINES) == {"go-to-goal", "cp-avoid", "oracle-mpc", "range-mpc", "sight-mpc"}
     assert make_baseline("go-to-goal").name == "baseline:go-to-goal"
     p = make_baseline("cp-avoid?k=8&scan_sectors=90&perception=oracle")
     assert p.name == "baseline:cp-avoid?k=8&scan_sectors=90&perception=oracle"

@@ -26,8 +26,8 @@ def _room(*obstacles: ObstacleSpec) -> Scenario:
     )
 
 
-def _actions(scenario: Scenario, steps: int) -> list[tuple[float, float]]:
-    pol = make_baseline("range-mpc")
+def _actions(scenario: Scenario, steps: int, planner: str = "range-mpc") -> list[tuple[float, float]]:
+    pol = make_baseline(planner)
     env = make_env(pol, scenario)
     obs, _ = env.reset(seed=0)
     pol.bind(env)  # type: ignore[attr-defined]

@@ -217,3 +217,12 @@ def test_range_table_lists_the_scenarios_below_target() -> None:
     results = [r for r in results if r["policy"] != "pretrained:x" or r["scenario"] != c]
     results += [row("pretrained:x", c, 0.5)]
     assert range_table(results)[-1] == f"| {c} | 92 | 100 | 90 (pretrained:y) | 89 |"
+    # with baseline:sight-mpc results the table gains its column ("-" where it has none)
+    results += [row("baseline:sight-mpc", s, 0.98) for s in SOCIAL_TESTS if s != b]
+    table = range_table(results)
+    assert table[0].split(" | ")[3] == "baseline:sight-mpc %" and table[1].count("|") == 7
+    assert table[2:] == [
+        f"| {a} | 100 | 60 | 98 | 97 (pretrained:x) | 95 |",
+        f"| {b} | 100 | 100 | - | 85 (pretrained:y) | 95 |",
+        f"| {c} | 92 | 100 | 98 | 90 (pretrained:y) | 89 |",
+    ]

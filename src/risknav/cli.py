@@ -343,8 +343,8 @@ def _policy_args(p: argparse.ArgumentParser) -> None:
         required=True,
         help="a saved policy (.npz policy file, run folder or SB3 .zip), pretrained:NAME or baseline:NAME "
         "(baseline:go-to-goal, baseline:cp-avoid, baseline:oracle-mpc = a privileged planner that sees the "
-        "true world, baseline:range-mpc = the same planner held to the laser's range; options as "
-        "baseline:cp-avoid?k=8)",
+        "true world, baseline:range-mpc = the same planner held to the laser's range, baseline:sight-mpc = "
+        "held to the range with the true future of what is in it; options as baseline:cp-avoid?k=8)",
     )
     p.add_argument(
         "--perception",

@@ -16,6 +16,8 @@ processes can rebuild the identical controller from it).
   ``bind(env)`` after every reset (see :mod:`risknav.agents.oracle_mpc`).
 - ``range-mpc``: the same planner held to the laser's range: the obstacles within ``l_max`` only, at
   constant velocity, no look at the future (see :mod:`risknav.agents.range_mpc`).
+- ``sight-mpc``: between the two: the true future of the obstacles within ``l_max`` only (see
+  :mod:`risknav.agents.sight_mpc`).
 """
 
 from __future__ import annotations
@@ -273,11 +275,18 @@ def _range_mpc(**options: Any) -> _Baseline:
     return RangeMPC(**options)  # type: ignore[arg-type]
 
 
+def _sight_mpc(**options: Any) -> _Baseline:
+    from risknav.agents.sight_mpc import SightMPC  # it builds on this module
+
+    return SightMPC(**options)  # type: ignore[arg-type]
+
+
 BASELINES: dict[str, Callable[..., _Baseline]] = {
     GoToGoal.kind: GoToGoal,
     CPAvoid.kind: CPAvoid,
     "oracle-mpc": _oracle_mpc,
     "range-mpc": _range_mpc,
+    "sight-mpc": _sight_mpc,
 }
 _OPTIONS = {"k": int, "scan_sectors": int, "perception": str}
 

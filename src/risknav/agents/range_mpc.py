@@ -54,6 +54,14 @@ class RangeMPC(OracleMPC):
         seen = world.obstacle_active & (gap <= self.range_m)
         return seen, pos[seen], world.obstacle_velocities[seen], radii[seen]
 
+    def _predict(
+        self, seen: NDArray[np.bool_], pos: FloatArray, vel: FloatArray, nominal: FloatArray
+    ) -> FloatArray:
+        """Where the obstacles in sight (``seen``, at ``pos`` moving at ``vel``) will be at each step of the
+        horizon ``(H + 1, n_seen, 2)``: straight on at their current velocity."""
+        steps = np.arange(self.horizon_steps + 1, dtype=np.float64)[:, None, None] * self.robot.dt_s
+        return np.ascontiguousarray(pos[None] + steps * vel[None])
+
     def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         if self.env is None:
             raise RuntimeError(f"{self.name} plans on the true world: bind(env) after every env.reset()")
@@ -63,16 +71,15 @@ class RangeMPC(OracleMPC):
         pose = self._pose(world)
         seen, pos, vel, radii = self._seen(pose)
         self._refresh_guide(world, world.obstacle_positions, seen)  # from the slow obstacles in sight
-        steps = np.arange(h + 1, dtype=np.float64)[:, None, None] * rc.dt_s
-        if pos.shape[0]:
-            predicted = np.ascontiguousarray(pos[None] + steps * vel[None])
-        else:  # the kernel wants at least one obstacle: one far away
-            predicted = np.full((h + 1, 1, 2), _FAR_M)
-            radii = np.zeros(1)
         nominal = np.zeros((h, 2))
         if self._commands_prev is not None:
             nominal[:-1] = self._commands_prev[1:]
             nominal[-1] = self._commands_prev[-1]
+        if pos.shape[0]:
+            predicted = self._predict(seen, pos, vel, nominal)
+        else:  # the kernel wants at least one obstacle: one far away
+            predicted = np.full((h + 1, 1, 2), _FAR_M)
+            radii = np.zeros(1)
         score = self._screen_candidates(
             pose, world.goal, nominal, predicted, np.ascontiguousarray(radii), world.walls
         )

@@ -340,21 +340,30 @@ def targets_table(results: list[dict[str, Any]]) -> list[str]:
 
 
 RANGE_PLANNER = "baseline:range-mpc"
+SIGHT_PLANNER = "baseline:sight-mpc"
 
 
 def range_table(results: list[dict[str, Any]]) -> list[str]:
     """Per social scenario: the reference planner, the same planner held to the laser's range
-    (``baseline:range-mpc``), the best learned policy there (and which) and the issue-8 target; only the
-    scenarios where the range-held planner or a learned policy is below 95 %. Empty without range-mpc
-    results."""
+    (``baseline:range-mpc``), held to it but given the true future of what is in range
+    (``baseline:sight-mpc``, a column only when it has results), the best learned policy there (and
+    which) and the issue-8 target; only the scenarios where the range-held planner or a learned policy is
+    below 95 %. Empty without range-mpc results."""
     by = {(r["policy"], r["scenario"]): r for r in results}
     if not any((RANGE_PLANNER, s) in by for s in SOCIAL_TESTS):
         return []
+    sight = any((SIGHT_PLANNER, s) in by for s in SOCIAL_TESTS)
     learned = sorted({r["policy"] for r in results if not r["policy"].startswith("baseline:")})
     lines = [
-        f"| scenario | {REFERENCE_PLANNER} % | {RANGE_PLANNER} % | best learned % (policy) | target % |",
-        "|---|---|---|---|---|",
+        f"| scenario | {REFERENCE_PLANNER} % | {RANGE_PLANNER} % | "
+        + (f"{SIGHT_PLANNER} % | " if sight else "")
+        + "best learned % (policy) | target % |",
+        "|---|---|---|---|---|" + ("---|" if sight else ""),
     ]
+
+    def pct(r: dict[str, Any] | None) -> str:
+        return "-" if r is None else f"{100 * r['success_rate']:.0f}"
+
     for s in SOCIAL_TESTS:
         ref, held = by.get((REFERENCE_PLANNER, s)), by.get((RANGE_PLANNER, s))
         mine = [(by[(p, s)]["success_rate"], p) for p in learned if (p, s) in by]
@@ -367,8 +376,8 @@ def range_table(results: list[dict[str, Any]]) -> list[str]:
         if ref is not None and ref["success_rate"] < TARGET_SOCIAL:
             target = ref["success_rate"] - TARGET_SOCIAL_MARGIN
         lines.append(
-            f"| {s} | " + ("-" if ref is None else f"{100 * ref['success_rate']:.0f}") + " | "
-            f"{100 * held['success_rate']:.0f} | "
+            f"| {s} | {pct(ref)} | {pct(held)} | "
+            + (f"{pct(by.get((SIGHT_PLANNER, s)))} | " if sight else "")
             + ("-" if best is None else f"{100 * best[0]:.0f} ({best[1]})")
             + f" | {100 * target:.0f} |"
         )
@@ -667,7 +676,12 @@ def write_report(
                 "obstacles within the laser's 0.6 m, at their current velocity, and predicts them straight "
                 "on; it keeps the map of walls. It is a comparison, not a bound: it only reacts, and a "
                 "policy that has learned where pedestrians come from can do better (`docs/baselines.md`). "
-                "The social scenarios where it or the best learned policy stays below 95 %:",
+                f"`{SIGHT_PLANNER}` is held to the same range but knows the true future of everything in "
+                "it (random redraws included, which no sensor could predict): where it succeeds and "
+                f"`{RANGE_PLANNER}` does not, the prediction of what is in sight is missing, not sight; "
+                "where it fails too, the range binds. "
+                "The social scenarios where the range-held planner or the best learned policy stays below "
+                "95 %:",
                 "",
                 *held,
                 "",
