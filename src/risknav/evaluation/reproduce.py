@@ -676,11 +676,15 @@ def write_report(
                 "obstacles within the laser's 0.6 m, at their current velocity, and predicts them straight "
                 "on; it keeps the map of walls. It is a comparison, not a bound: it only reacts, and a "
                 "policy that has learned where pedestrians come from can do better (`docs/baselines.md`). "
-                f"`{SIGHT_PLANNER}` is held to the same range but knows the true future of everything in "
-                "it (random redraws included, which no sensor could predict): where it succeeds and "
-                f"`{RANGE_PLANNER}` does not, the prediction of what is in sight is missing, not sight; "
-                "where it fails too, the range binds. "
-                "The social scenarios where the range-held planner or the best learned policy stays below "
+                + (
+                    f"`{SIGHT_PLANNER}` is held to the same range but knows the true future of everything "
+                    "in it (random redraws included, which no sensor could predict): where it succeeds and "
+                    f"`{RANGE_PLANNER}` does not, the prediction of what is in sight is missing, not sight; "
+                    "where it fails too, the range binds. "
+                    if SIGHT_PLANNER in held[0]
+                    else ""
+                )
+                + "The social scenarios where the range-held planner or the best learned policy stays below "
                 "95 %:",
                 "",
                 *held,
