@@ -51,12 +51,11 @@ def test_its_prediction_is_the_true_future_where_range_mpc_goes_straight_on() ->
 def test_an_obstacle_beyond_the_laser_range_does_not_exist_for_it() -> None:
     oncoming = ObstacleSpec(position=(1.2, 0.0), radius_m=0.2, motion="constant", velocity=(-0.3, 0.0))
 
-    assert _actions(_room(oncoming), 4, "sight-mpc") == _actions(
-        _room(), 4, "sight-mpc"
-    )  # 2.5 m away: out of range
-    assert _actions(_room(oncoming), 30, "sight-mpc") != _actions(
-        _room(), 30, "sight-mpc"
-    )  # in range later: it reacts
+    def log(steps: int, *obstacles: ObstacleSpec) -> list[tuple[float, float]]:
+        return _actions(_room(*obstacles), steps, "sight-mpc")
+
+    assert log(4, oncoming) == log(4)  # 2.5 m away: out of range
+    assert log(30, oncoming) != log(30)  # in range later: it reacts
 
 
 def test_dodges_a_head_on_disc_and_is_deterministic() -> None:
