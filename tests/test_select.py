@@ -346,3 +346,23 @@ def test_a_file_trained_behind_the_filter_is_scored_behind_it(tmp_path: Path, mo
     select_mod.score_on_set(tmp_path / "guarded.npz", plan, 1, shield=True)  # not a second filter
     select_mod.score_on_set(tmp_path / "bare.npz", plan, 1, shield=True)
     assert seen == ["MlpPolicy", ShieldedPolicy.__name__, ShieldedPolicy.__name__, ShieldedPolicy.__name__]
+
+
+def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.shield import ShieldConfig
+
+    seen: list[object] = []
+
+    def fake_pool(*args: object) -> dict:  # type: ignore[type-arg]
+        seen.append(args[-1])
+        return {"selected": "x"}
+
+    monkeypatch.setattr(select_mod, "select_pool", fake_pool)
+    out = str(tmp_path / "o")
+    assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-horizon", "2.0"]) == 0
+    assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-escape", "2.4"]) == 0
+    assert main(["select", "--pool", "a", "--out", out]) == 0
+    assert seen == [ShieldConfig(horizon_s=2.0), ShieldConfig(escape_s=2.4), False]
+    assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
+    assert "need --shield" in capsys.readouterr().err

@@ -533,6 +533,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --shield: the filter's escape test, seconds (ShieldConfig.escape_s; default 0, off)",
     )
     parser.add_argument(
+        "--shield-horizon",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --shield: how long the filter holds each action in its test, seconds "
+        "(ShieldConfig.horizon_s; default its 1.2)",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -563,8 +571,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
-    if args.shield_escape and not args.shield:
-        raise ValueError("--shield-escape needs --shield")
+    if (args.shield_escape or args.shield_horizon is not None) and not args.shield:
+        raise ValueError("--shield-escape and --shield-horizon need --shield")
+    shield: bool | ShieldConfig = False
+    if args.shield:
+        horizon = {} if args.shield_horizon is None else {"horizon_s": args.shield_horizon}
+        shield = ShieldConfig(escape_s=args.shield_escape, **horizon)
     tests = tuple(args.tests) if args.tests else None
     if args.pool:
         if args.run_dir or not args.out:
@@ -582,7 +594,7 @@ def run(args: argparse.Namespace) -> int:
             args.finalists,
             args.final_rooms,
             tuple(args.references),
-            ShieldConfig(escape_s=args.shield_escape) if args.shield else False,
+            shield,
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
