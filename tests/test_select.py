@@ -362,7 +362,13 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     out = str(tmp_path / "o")
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-horizon", "2.0"]) == 0
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-escape", "2.4"]) == 0
+    assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-spread", "0.03"]) == 0
     assert main(["select", "--pool", "a", "--out", out]) == 0
-    assert seen == [ShieldConfig(horizon_s=2.0), ShieldConfig(escape_s=2.4), False]
+    assert seen == [
+        ShieldConfig(horizon_s=2.0),
+        ShieldConfig(escape_s=2.4),
+        ShieldConfig(spread_mps=0.03),
+        False,
+    ]
     assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
     assert "need --shield" in capsys.readouterr().err

@@ -186,3 +186,29 @@ def test_a_spec_sets_the_filters_constants_and_workers_rebuild_it() -> None:
     ):
         with pytest.raises(ConfigError, match=message):
             load_policy(bad)
+
+
+def test_a_spread_keeps_more_room_the_further_ahead_it_looks() -> None:
+    # a walker abreast of the robot, going its way at its speed: at constant velocity the robot keeps 3.5
+    # cm to spare all along; a forecast 5 cm/s less sure of it vetoes full ahead
+    tracks = _tracks((0.0, 0.22, 0.22, 0.0, 0.05))
+    plain, spread = ScanShield(), ScanShield(config=ShieldConfig(spread_mps=0.05))
+    assert np.array_equal(plain.filter(FULL_AHEAD, _empty_scan(), tracks, _ego()), FULL_AHEAD)
+    assert not np.allclose(spread.filter(FULL_AHEAD, _empty_scan(), tracks, _ego()), FULL_AHEAD)
+    assert plain.interventions == 0 and spread.interventions == 1
+    path = np.zeros((1, 3, 2))  # a robot standing 0.3 m from a still track: the spread closes on it
+    first, _ = first_contact(path, 0.1, _tracks((0.3, 0.0, 0.0, 0.0, 0.1)), np.zeros((0, 2)), 0.5, 0.1)
+    assert first[0] == 1  # clear at 0.5 s (0.15 m of room), in contact at 1.0 s
+
+
+def test_the_spread_has_a_record_and_a_spec_only_when_on() -> None:
+    assert "spread_mps" not in ShieldConfig().record()
+    on = ShieldConfig(spread_mps=0.03)
+    assert on.record()["spread_mps"] == 0.03 and ShieldConfig.from_record(on.record()) == on
+    spec = "shield?spread_mps=0.03:pretrained:k1"
+    pol = load_policy(spec)
+    assert isinstance(pol, ShieldedPolicy) and pol.config == on and pol.name == spec
+    with pytest.raises(ConfigError, match="spread_mps"):
+        load_policy("shield?spread_mps=-0.1:pretrained:k1")
+    with pytest.raises(ConfigError, match="finite"):
+        ShieldConfig(spread_mps=math.inf)

@@ -25,6 +25,11 @@ the grid decide as above. It notices a faster walker closing in from behind whil
 step aside, which the horizon test alone notices only once no command is left (docs/design.md, "A way
 out").
 
+With ``spread_mps`` > 0 (off by default; ``shield?spread_mps=0.03:SPEC``) each track's radius grows by
+that much per second of look-ahead: constant velocity is a forecast whose error grows with the horizon
+(docs/design.md, "Can the filter predict better?"), and the test then keeps that much more room the
+further ahead it looks.
+
 It is a filter, not a planner: it never steers towards the goal, and with nothing in range it is inert.
 The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
 """
@@ -58,14 +63,16 @@ class ShieldConfig:
     speeds: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_v (the robot cannot reverse)
     turns: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_w
     escape_s: float = 0.0  # > 0: an action must also leave a way out (_ways_out) clear this long; 0: off
+    spread_mps: float = 0.0  # each track's radius grows this much per second of look-ahead; 0: off
 
     def record(self) -> dict[str, Any]:
         """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
-        Without the escape test (``escape_s`` 0) the record is what it was before that test existed, so
-        files, results and cached pool rows of that filter keep matching it."""
+        Without the escape test (``escape_s`` 0) and the spread (``spread_mps`` 0) the record is what it
+        was before they existed, so files, results and cached pool rows of that filter keep matching it."""
         out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-        if not self.escape_s:
-            del out["escape_s"]
+        for optional in ("escape_s", "spread_mps"):
+            if not out[optional]:
+                del out[optional]
         return out
 
     @classmethod
@@ -102,11 +109,17 @@ class ShieldConfig:
         return cls(**values)
 
     def __post_init__(self) -> None:
-        if not (self.horizon_s > 0 and self.margin_m >= 0 and self.moving_mps >= 0 and self.escape_s >= 0):
-            raise ConfigError("shield: horizon_s must be > 0, margin_m, moving_mps and escape_s >= 0")
+        if not (
+            self.horizon_s > 0
+            and min(self.margin_m, self.moving_mps, self.escape_s, self.spread_mps) >= 0
+            and math.isfinite(self.horizon_s + self.margin_m + self.escape_s + self.spread_mps)
+        ):
+            raise ConfigError(
+                "shield: horizon_s must be > 0, margin_m, moving_mps, escape_s and spread_mps >= 0 (finite)"
+            )
 
 
-_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s")
+_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s", "spread_mps")
 """The constants a ``shield?key=value:`` spec may set."""
 
 
@@ -194,9 +207,13 @@ def first_contact(
     tracks: TrackSet,
     static: FloatArray,
     dt_s: float,
+    spread_mps: float = 0.0,
+    lead_s: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """For robot paths ``(C, S, 2)``: the step index of first contact (``S`` if none) and the least
-    clearance (m) over the path, against ``tracks`` at constant velocity and ``static`` points."""
+    clearance (m) over the path, against ``tracks`` at constant velocity and ``static`` points. Each
+    track's radius grows by ``spread_mps`` per second of look-ahead (``lead_s`` already ahead at step 0:
+    tracks that were moved on in time)."""
     c, s, _ = centres.shape
     clearance = np.full((c, s), np.inf)
     if len(tracks):
@@ -205,7 +222,8 @@ def first_contact(
         d = np.hypot(
             centres[:, :, None, 0] - future[None, :, :, 0], centres[:, :, None, 1] - future[None, :, :, 1]
         )
-        clearance = np.minimum(clearance, (d - tracks.radii_m[None, None, :]).min(axis=2))
+        radii = tracks.radii_m[None, :] + spread_mps * (lead_s + t)[:, None]  # (S, n)
+        clearance = np.minimum(clearance, (d - radii[None, :, :]).min(axis=2))
     if static.shape[0]:
         d = np.hypot(
             centres[:, :, None, 0] - static[None, None, :, 0],
@@ -256,14 +274,17 @@ class ScanShield:
             static = static[np.hypot(*(static - here).T) <= radius + self.robot.max_v_mps * reach_s + 1e-6]
         if len(moving):
             gap = np.hypot(*(moving.positions_world - here).T) - moving.radii_m - radius
-            closing = (self.robot.max_v_mps + np.hypot(*moving.velocities_world.T)) * reach_s
+            closing = (
+                self.robot.max_v_mps + np.hypot(*moving.velocities_world.T) + self.cfg.spread_mps
+            ) * reach_s
             moving = _subset(moving, gap <= closing + 1e-6)
         if not len(moving) and not static.shape[0]:
             return np.asarray(action, dtype=np.float32)
         candidates = np.vstack([a[None, :], self.grid])
         escape = self.escape_steps > 0
+        spread = self.cfg.spread_mps
         first, clear = first_contact(
-            _arcs(pose, candidates, self.robot, self.steps), radius, moving, static, self.robot.dt_s
+            _arcs(pose, candidates, self.robot, self.steps), radius, moving, static, self.robot.dt_s, spread
         )
         passing = first >= self.steps
         if passing[0] and (not escape or self._escapes(pose, a, radius, moving, static)):
@@ -272,7 +293,7 @@ class ScanShield:
         near = np.hypot(candidates[:, 0] - a[0], candidates[:, 1] - a[1])
         if escape:  # the ways out that pass, the one whose first command is nearest the action
             ways, commands = _ways_out(pose, self.speeds, self.robot, self.escape_steps)
-            first_way, _ = first_contact(ways, radius, moving, static, self.robot.dt_s)
+            first_way, _ = first_contact(ways, radius, moving, static, self.robot.dt_s, spread)
             ok = first_way >= self.escape_steps
             if ok.any():
                 gap = np.hypot(commands[:, 0] - a[0], commands[:, 1] - a[1])
@@ -305,7 +326,8 @@ class ScanShield:
         )
         then = (float(x), float(y), pose[2] + w * self.robot.dt_s)
         ways, _ = _ways_out(then, self.speeds, self.robot, self.escape_steps)
-        first, _ = first_contact(ways, radius, later, static, self.robot.dt_s)
+        dt = self.robot.dt_s
+        first, _ = first_contact(ways, radius, later, static, dt, self.cfg.spread_mps, lead_s=dt)
         return bool((first >= self.escape_steps).any())
 
 

@@ -541,6 +541,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(ShieldConfig.horizon_s; default its 1.2)",
     )
     parser.add_argument(
+        "--shield-spread",
+        type=float,
+        default=0.0,
+        metavar="MPS",
+        help="with --shield: each track's radius grows this much per second of the filter's look-ahead "
+        "(ShieldConfig.spread_mps; default 0, off)",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -571,12 +579,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
-    if (args.shield_escape or args.shield_horizon is not None) and not args.shield:
-        raise ValueError("--shield-escape and --shield-horizon need --shield")
+    if (args.shield_escape or args.shield_spread or args.shield_horizon is not None) and not args.shield:
+        raise ValueError("--shield-escape, --shield-horizon and --shield-spread need --shield")
     shield: bool | ShieldConfig = False
     if args.shield:
         horizon = {} if args.shield_horizon is None else {"horizon_s": args.shield_horizon}
-        shield = ShieldConfig(escape_s=args.shield_escape, **horizon)
+        shield = ShieldConfig(escape_s=args.shield_escape, spread_mps=args.shield_spread, **horizon)
     tests = tuple(args.tests) if args.tests else None
     if args.pool:
         if args.run_dir or not args.out:
