@@ -82,7 +82,14 @@ def test_the_crowd_policy_was_chosen_among_runs_on_validation() -> None:
     else:  # chosen behind the safety filter, shipped with it: the winner's layers, the filter in the header
         assert winner["weights_sha256"] == weights_digest(crowd)
         policy = load_policy("pretrained:crowd")
-        assert isinstance(policy, ShieldedPolicy) and policy.config.record() == pool["shield"]
+        # the filter it drives behind: the actor's pool's, or one chosen later for the same network
+        chooser = prov.get("filter_pool", pool)
+        assert isinstance(policy, ShieldedPolicy) and policy.config.record() == chooser["shield"]
+        if "filter_pool" in prov:
+            assert "risknav select --pool" in chooser["command"] and "--ship crowd" in chooser["command"]
+            best = next(c for c in chooser["candidates"] if c["source"] == chooser["selected"])
+            assert best["weights_sha256"] == weights_digest(crowd)
+            assert not {g for c in chooser["candidates"] for g in c["groups"]} & set(suite_membership())
     if pool["selected"].startswith("pretrained:"):  # still shipped under its own name: the same network
         own = PRETRAINED_DIR / f"{pool['selected'].split(':', 1)[1]}.npz"
         assert weights_digest(own) == weights_digest(crowd)

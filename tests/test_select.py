@@ -372,3 +372,49 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     ]
     assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
     assert "need --shield" in capsys.readouterr().err
+
+
+def test_shipping_the_same_network_behind_another_filter_keeps_how_it_was_chosen(
+    tmp_path: Path,
+    monkeypatch,  # type: ignore[no-untyped-def]
+) -> None:
+    import risknav.agents.policy as policy_mod
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.policy import load_policy
+    from risknav.agents.shield import ShieldConfig
+    from risknav.agents.td3 import weights_digest
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+
+    def fake(path: Path, plan: list, workers: int, shield: object = False) -> dict:  # type: ignore[type-arg]
+        return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = _runs(tmp_path, {"a": -5.0, "b": 5.0})
+    first = select_mod.select_pool(runs, tmp_path / "pool", 1, 1, ("train",), 1, 1, shield=True)
+    select_mod.ship_pool(tmp_path / "pool", "guarded", first, "risknav select --pool a b --shield")
+    select_mod.ship_pool(tmp_path / "pool", "own", first, "risknav select --pool a b --shield")
+    spread = ShieldConfig(spread_mps=0.03)
+    again = select_mod.select_pool(
+        ["pretrained:own"], tmp_path / "filter", 1, 1, ("train",), 1, 1, shield=spread
+    )
+    select_mod.ship_pool(tmp_path / "filter", "guarded", again, "risknav select --pool pretrained:own ...")
+    meta = json.loads((pretrained / "guarded.json").read_text())
+    assert (
+        meta["pool"]["selected"] == runs[1] and len(meta["pool"]["candidates"]) == 2
+    )  # how the network was chosen
+    assert (
+        meta["filter_pool"]["shield"] == spread.record()
+        and meta["filter_pool"]["selected"] == "pretrained:own"
+    )
+    policy = load_policy("pretrained:guarded")
+    assert policy.config == spread  # type: ignore[attr-defined]
+    assert weights_digest(pretrained / "guarded.npz") == weights_digest(tmp_path / "b" / "selected.npz")
+    # a different network shipped under the name replaces the record as before
+    select_mod.ship_pool(tmp_path / "pool", "own", first, "x")
+    other = select_mod.select_pool([runs[0]], tmp_path / "other", 1, 1, ("train",), 1, 1, shield=True)
+    select_mod.ship_pool(tmp_path / "other", "guarded", other, "y")
+    meta = json.loads((pretrained / "guarded.json").read_text())
+    assert "filter_pool" not in meta and meta["pool"]["selected"] == runs[0]

@@ -447,12 +447,23 @@ def _rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
 def ship_pool(out_dir: Path, name: str, summary: dict[str, Any], command: str = "") -> Path:
     """Install a pool's winner as ``pretrained:NAME``: the winner's own provenance (command, commit,
     config, its run's selection) with the pool's command and scores under ``pool`` (each candidate's
-    group scores; the per-room rates stay in ``out_dir``), and its validation curve."""
+    group scores; the per-room rates stay in ``out_dir``), and its validation curve.
+
+    When ``pretrained:NAME`` already holds the winner's network (the same layers) and a pool, this pool
+    chose something else for it, the filter it drives behind: the installed provenance, with the pool
+    that chose the network, is kept, and this pool goes under ``filter_pool``."""
     from risknav.agents.policy import PRETRAINED_DIR
 
     _check_name(name)
     source = summary["selected"]
     provenance = json.loads((out_dir / "provenance.json").read_text())
+    installed = PRETRAINED_DIR / f"{name}.json"
+    same_network = (
+        installed.is_file()
+        and (PRETRAINED_DIR / f"{name}.npz").is_file()
+        and weights_digest(PRETRAINED_DIR / f"{name}.npz") == weights_digest(out_dir / "selected.npz")
+    )
+    earlier = json.loads(installed.read_text()) if same_network else {}
     curve = None
     if source.startswith("pretrained:"):
         curve = PRETRAINED_DIR / f"{source.split(':', 1)[1]}_validation.csv"
@@ -470,7 +481,9 @@ def ship_pool(out_dir: Path, name: str, summary: dict[str, Any], command: str = 
         "validation_rooms": len(summary["validation"]),
         "candidates": [_compact(r) for r in summary["candidates"]],
     }
-    (PRETRAINED_DIR / f"{name}.json").write_text(json.dumps({**provenance, "pool": pool}, indent=1))
+    # the network chosen before keeps its record, and this pool is what chose its filter now
+    record = {**earlier, "filter_pool": pool} if "pool" in earlier else {**provenance, "pool": pool}
+    installed.write_text(json.dumps(record, indent=1))
     if curve_text is not None:
         (PRETRAINED_DIR / f"{name}_validation.csv").write_text(curve_text)
     return target
