@@ -230,8 +230,10 @@ def prediction_errors(
     moving_mps = ShieldConfig().moving_mps
     names = [*predictors, REFERENCE]
     errors: dict[str, list[FloatArray]] = {p: [] for p in names}
+    env = None
     for scenario_i, seed in _episodes(scenario, rooms, episodes):
-        env = make_env(pol, scenario_i, perception=perception)
+        if env is None or env.scenario is not scenario_i:  # a named scenario's episodes share one env
+            env = make_env(pol, scenario_i, perception=perception)
         dt = env.robot_cfg.dt_s
         at = np.array([max(1, round(h / dt)) for h in horizons_s])
         steps = int(at.max())
