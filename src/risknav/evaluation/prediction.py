@@ -45,6 +45,7 @@ from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError
 from risknav.evaluation.rollout import make_env
 from risknav.sim.generator import GENERATOR_PRESETS
 from risknav.sim.mix import validation_rooms
+from risknav.sim.scenario import Scenario
 from risknav.sim.scenarios import get_scenario
 from risknav.types import FloatArray, TrackSet
 
@@ -200,7 +201,9 @@ PREDICTORS: dict[str, Predictor] = {
 REFERENCE = "cv-true"
 
 
-def _episodes(name: str, rooms: int, episodes: int) -> list[tuple[Any, int]]:
+def _episodes(name: str, rooms: int, episodes: int) -> list[tuple[Scenario, int]]:
+    """``(scenario, seed)`` per episode: a preset's validation rooms on validation seeds, else the named
+    scenario on evaluation seeds."""
     if name in GENERATOR_PRESETS:
         return [(s, VALIDATION_SEED + i) for i, s in enumerate(validation_rooms(name, rooms))]
     scenario = get_scenario(name)
