@@ -43,6 +43,7 @@ from risknav.agents.policy import Policy, bind_policy, load_policy
 from risknav.agents.shield import ShieldConfig, _static_points, _subset
 from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError
 from risknav.evaluation.rollout import make_env
+from risknav.risk.cone import time_to_collision
 from risknav.sim.generator import GENERATOR_PRESETS
 from risknav.sim.mix import validation_rooms
 from risknav.sim.scenario import Scenario
@@ -139,15 +140,13 @@ def predict_turn(
 
 def time_to_contact(d: FloatArray, w: FloatArray, reach: FloatArray) -> FloatArray:
     """The earliest ``t >= 0`` with ``|d - w t| <= reach``, elementwise over ``d, w (..., 2)`` and
-    ``reach (...)``; ``inf`` if never. Already within reach: 0 if closing, ``inf`` if opening."""
-    a = (w * w).sum(-1)
-    b = (d * w).sum(-1)
-    c = (d * d).sum(-1) - reach * reach
-    disc = b * b - a * c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (b - np.sqrt(np.maximum(disc, 0.0))) / a
-    t = np.where((disc >= 0) & (a > 1e-12) & (t >= 0), t, np.inf)
-    return np.where(c <= 0, np.where(b > 0, 0.0, np.inf), t)  # type: ignore[no-any-return]
+    ``reach (...)``; ``inf`` if never: the collision cone's time to collision
+    (:func:`risknav.risk.cone.time_to_collision`), except that a pair already within reach and opening
+    is ``inf`` rather than 0, so two tracks whose estimated discs overlap do not block each other."""
+    shape = np.shape(reach)
+    t = time_to_collision(np.reshape(d, (-1, 2)), np.reshape(w, (-1, 2)), np.ravel(reach)).reshape(shape)
+    opening = ((d * d).sum(-1) <= reach * reach) & ((d * w).sum(-1) <= 0)
+    return np.where(opening, np.inf, t)  # type: ignore[no-any-return]
 
 
 def predict_avoid(
