@@ -205,3 +205,66 @@ def test_a_taught_run_resumes_with_its_guide(tmp_path: Path) -> None:
     assert [int(r["timesteps"]) for r in rows] == [0, 300]  # the teacher's phase was not run again
     assert json.loads((run / "teacher.json").read_text())["demonstrations"]["steps"] == 260
     assert load_policy_file(run / "final.npz").meta["timesteps"] == 500
+
+
+def _fine_tune(source: str | Path, **over: Any) -> TrainConfig:
+    fields: dict[str, Any] = {
+        **TINY,
+        "init_policy": str(source),
+        "teacher": "init",
+        "teacher_bc_steps": 0,
+        "teacher_rounds": 0,
+        "teacher_steps": 120,
+        **over,
+    }
+    return TrainConfig(**fields)
+
+
+def test_fine_tuning_starts_from_the_given_layers_and_records_them(tmp_path: Path) -> None:
+    from risknav.agents.td3 import weights_digest
+
+    base = train(TrainConfig(**{**TINY, "teacher": ""}), runs_dir=tmp_path / "base")
+    source = base / "final.npz"
+    held = train(_fine_tune(source, teacher_hold_steps=10_000), runs_dir=tmp_path / "held")
+    # step 0 is the given actor, bit for bit; held throughout, the run ends with it too
+    assert weights_digest(held / "checkpoints" / "policy_0.npz") == weights_digest(source)
+    assert weights_digest(held / "final.npz") == weights_digest(source)
+    record = json.loads((held / "run.json").read_text())["init_policy"]
+    assert record["spec"] == str(source) and record["weights_sha256"] == weights_digest(source)
+    summary = json.loads((held / "teacher.json").read_text())
+    assert summary["teacher"] == "init" and summary["demonstrations"]["steps"] == 120
+    # released, it moves from there, and the same seed moves it the same way
+    a = train(_fine_tune(source, teacher_hold_steps=0), runs_dir=tmp_path / "a")
+    b = train(_fine_tune(source, teacher_hold_steps=0), runs_dir=tmp_path / "b")
+    assert weights_digest(a / "final.npz") == weights_digest(b / "final.npz") != weights_digest(source)
+
+
+def test_fine_tuning_refuses_a_policy_that_does_not_fit(tmp_path: Path) -> None:
+    from risknav.agents.train import load_init_policy
+
+    with pytest.raises(ValueError, match="needs an init_policy"):
+        TrainConfig(**{**TINY, "teacher": "init"})
+    with pytest.raises(ConfigError, match="net_arch"):  # 256 x 256 against the tiny run's 32 x 32
+        load_init_policy(_fine_tune("pretrained:crowd-v16-seed1"))
+    with pytest.raises(ConfigError, match="observation"):
+        load_init_policy(_fine_tune("pretrained:crowd-v16-seed1", net_arch=(256, 256), k=2))
+    with pytest.raises(ConfigError, match="want pretrained:NAME"):
+        load_init_policy(_fine_tune("baseline:range-mpc"))
+    with pytest.raises(ConfigError, match="unknown pretrained policy"):
+        load_init_policy(_fine_tune("pretrained:no-such-policy"))
+    with pytest.raises(ConfigError, match="not found"):
+        train(_fine_tune(tmp_path / "missing.npz"), runs_dir=tmp_path / "runs")
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+
+
+def test_the_fine_tuning_recipe_loads_its_actor() -> None:
+    from risknav.agents.td3 import weights_digest
+    from risknav.agents.train import init_policy_record, load_init_policy
+
+    cfg = load_train_config(CONFIGS / "crowd-v21.toml")
+    assert cfg.teacher == "init" and cfg.teacher_bc_steps == 0
+    inner = load_init_policy(cfg)
+    assert inner.observation == cfg.observation
+    record = init_policy_record(cfg)
+    assert record["weights_sha256"] == weights_digest(Path(record["file"]))
+    assert record["provenance"]["command"]

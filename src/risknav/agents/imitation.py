@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from risknav.agents.policy import bind_policy, load_policy
+from risknav.agents.policy import Policy, bind_policy, check_observation_size, load_policy
 from risknav.config import VALIDATION_SEED, ConfigError
 from risknav.env.crowd_nav_env import CrowdNavEnv
 
@@ -133,7 +133,7 @@ def teacher_seed(run_seed: int) -> int:
 
 def collect(
     env: CrowdNavEnv,
-    teacher: str,
+    teacher: str | Policy,
     steps: int,
     noise: float,
     seed: int,
@@ -142,12 +142,18 @@ def collect(
     first_episode: int = 0,
 ) -> Demonstrations:
     """Drive ``steps`` environment steps (whole episodes, the last one cut short at ``steps``) and label
-    each state with ``baseline:<teacher>``'s action. The teacher drives, or ``driver`` (the student, for
+    each state with ``baseline:<teacher>``'s action (or, given a policy rather than a name, that policy's:
+    a fine-tuning run's ``teacher = "init"``). The teacher drives, or ``driver`` (the student, for
     DAgger) does; either way ``noise`` is added to the executed action. Episode ``i`` resets with
     ``teacher_seed(seed) + first_episode + i``; ``rng`` of the noise is seeded with both."""
-    o = env.obs_cfg  # the teacher is built for the env's observation (the planners ignore it)
-    spec = f"baseline:{teacher}?k={o.k}&scan_sectors={o.scan_sectors}&perception={env.perception_name}"
-    policy = load_policy(spec)
+    if isinstance(teacher, str):
+        o = env.obs_cfg  # the teacher is built for the env's observation (the planners ignore it)
+        spec = f"baseline:{teacher}?k={o.k}&scan_sectors={o.scan_sectors}&perception={env.perception_name}"
+        policy = load_policy(spec)
+    else:
+        policy = teacher
+        check_observation_size(policy, int(env.observation_space.shape[0]))  # type: ignore[index]
+    who = policy.name
     rng = np.random.default_rng((seed, first_episode))
     first = teacher_seed(seed) + first_episode
     size = int(env.observation_space.shape[0])  # type: ignore[index]
@@ -170,7 +176,7 @@ def collect(
         while not done and n < steps:
             a = np.asarray(policy.act(obs), np.float32)
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"teacher {teacher} gave a non-finite action {a.tolist()}")
+                raise ValueError(f"teacher {who} gave a non-finite action {a.tolist()}")
             drive = a if driver is None else np.asarray(driver(obs), np.float32)
             exe = (
                 np.clip(drive + rng.normal(0.0, noise, 2), -1.0, 1.0).astype(np.float32)

@@ -125,6 +125,24 @@ def actor_weights(model: Any) -> list[tuple[NDArray[np.float32], NDArray[np.floa
     return [(m.weight.detach().cpu().numpy().copy(), m.bias.detach().cpu().numpy().copy()) for m in layers]
 
 
+def set_actor_weights(model: Any, weights: list[tuple[NDArray[Any], NDArray[Any]]]) -> None:
+    """Copy layers (as :func:`actor_weights` gives them) into an SB3 TD3 model's actor and its target."""
+    import torch
+
+    for net in (model.policy.actor, model.policy.actor_target):
+        layers = [m for m in net.mu if isinstance(m, torch.nn.Linear)]
+        if len(layers) != len(weights):
+            raise ValueError(f"{len(weights)} layers for an actor of {len(layers)}")
+        with torch.no_grad():
+            for m, (w, b) in zip(layers, weights, strict=True):
+                if tuple(m.weight.shape) != tuple(np.shape(w)) or tuple(m.bias.shape) != tuple(np.shape(b)):
+                    raise ValueError(
+                        f"layer shape {np.shape(w)} for an actor layer of {tuple(m.weight.shape)}"
+                    )
+                m.weight.copy_(torch.as_tensor(np.asarray(w, np.float32)))
+                m.bias.copy_(torch.as_tensor(np.asarray(b, np.float32)))
+
+
 def load_td3_policy(path: Path, name: str) -> MlpPolicy:
     """A policy from a ``.npz`` policy file, or the actor of a full SB3 ``.zip`` written by training."""
     if path.suffix == ".npz":

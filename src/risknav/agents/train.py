@@ -9,7 +9,9 @@ A run folder ``runs/{scenario or "mix"}__{exp}__{seed}__{time}/`` holds the reso
 package versions, logs (CSV, TensorBoard when installed), periodic validation results, checkpoints for
 resuming after a kill, and the exported policies (``policy.npz`` = best on validation, ``final.npz``).
 A run with a ``teacher`` also holds ``demonstrations.npz`` and ``teacher.json``
-(``risknav.agents.imitation``).
+(``risknav.agents.imitation``). A run with an ``init_policy`` starts its actor from that policy's layers
+(fine-tuning); ``teacher = "init"`` then makes the same policy its teacher, so the critic learns that
+actor's values before the actor moves and a fading cloning term holds it near where it started.
 """
 
 from __future__ import annotations
@@ -35,10 +37,10 @@ from risknav.agents.imitation import (
     guided_td3_class,
     warm_critic,
 )
-from risknav.agents.policy import ObservationSpec, bind_policy
+from risknav.agents.policy import ObservationSpec, bind_policy, load_policy
 from risknav.agents.shield import ShieldConfig, ShieldedEnv, ShieldedPolicy
-from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file
-from risknav.config import VALIDATION_SEED, ObservationConfig, from_mapping, read_toml
+from risknav.agents.td3 import MlpPolicy, actor_weights, save_policy_file, set_actor_weights, weights_digest
+from risknav.config import VALIDATION_SEED, ConfigError, ObservationConfig, from_mapping, read_toml
 from risknav.env import CrowdNavEnv
 from risknav.env.crowd_nav_env import PERCEPTIONS
 from risknav.env.reward import REWARD_PRESETS
@@ -104,9 +106,15 @@ class TrainConfig:
     eval_max_steps: int = 600
     checkpoint_every_steps: int = 50_000
     teacher: str = ""
-    """Warm start from a teacher (a ``baseline:`` name such as ``"range-mpc"``; empty: none):
-    demonstrations, cloning, DAgger, a critic warm-up, then a held and guided actor
-    (``risknav.agents.imitation``)."""
+    """Warm start from a teacher (a ``baseline:`` name such as ``"range-mpc"``, or ``"init"``: the
+    ``init_policy`` itself; empty: none): demonstrations, cloning, DAgger, a critic warm-up, then a held
+    and guided actor (``risknav.agents.imitation``)."""
+    init_policy: str = ""
+    """Fine-tuning: the actor and its target start from this policy's layers (``pretrained:NAME`` or a
+    ``.npz`` file written by ``risknav train``, with this config's observation and ``net_arch``; a file
+    shipped behind the safety filter gives its layers). Empty: a fresh actor. The critic starts fresh, so
+    pair it with ``teacher = "init"`` and ``teacher_hold_steps`` to let the critic learn before the actor
+    moves."""
     teacher_steps: int = 50_000
     """Environment steps the teacher drives (in the mix of the curriculum's last phase)."""
     teacher_noise: float = 0.1
@@ -158,13 +166,18 @@ class TrainConfig:
         self._check_teacher()
 
     def _check_teacher(self) -> None:
+        if not isinstance(self.init_policy, str):
+            raise ValueError(f"init_policy must be a policy spec (a string), got {self.init_policy!r}")
         if not self.teacher:
             return
         from risknav.agents.baselines import BASELINES
 
-        if self.teacher not in BASELINES:
+        if self.teacher == "init":
+            if not self.init_policy:
+                raise ValueError('teacher = "init" needs an init_policy (the policy that teaches itself)')
+        elif self.teacher not in BASELINES:
             known = ", ".join(sorted(BASELINES))
-            raise ValueError(f"teacher must be a baseline name ({known}), got {self.teacher!r}")
+            raise ValueError(f'teacher must be a baseline name ({known}) or "init", got {self.teacher!r}')
         if self.teacher_steps < self.n_envs:
             raise ValueError(f"teacher_steps must be >= n_envs ({self.n_envs}), got {self.teacher_steps}")
         counts = {
@@ -280,6 +293,57 @@ def training_mix(cfg: TrainConfig) -> ScenarioMix:
     return ScenarioMix.from_names(cfg.scenarios, cfg.scenario_weights or None, cfg.generator)
 
 
+def load_init_policy(cfg: TrainConfig) -> MlpPolicy:
+    """The layers a fine-tuning run starts from (``init_policy``), checked against the run's observation
+    and network; a mismatch is a one-line :class:`ConfigError`."""
+    spec = cfg.init_policy
+    if not spec.startswith("pretrained:") and not spec.endswith(".npz") and not Path(spec).is_dir():
+        raise ConfigError(f"init_policy '{spec}': want pretrained:NAME, a .npz policy file or a run folder")
+    policy: Any = load_policy(spec)
+    inner = getattr(policy, "inner", policy)  # a file shipped behind its filter: the filter is not a layer
+    if not isinstance(inner, MlpPolicy):
+        raise ConfigError(
+            f"init_policy '{spec}' is not a learned policy file (it has no layers to start from)"
+        )
+    if inner.observation != cfg.observation:
+        raise ConfigError(
+            f"init_policy '{spec}' was trained on the observation {inner.observation.env_kwargs()}, "
+            f"this run uses {cfg.observation.env_kwargs()}"
+        )
+    hidden = tuple(int(w.shape[0]) for w, _ in inner.weights[:-1])
+    if hidden != tuple(cfg.net_arch):
+        raise ConfigError(
+            f"init_policy '{spec}' has hidden layers {list(hidden)}, this run's net_arch is "
+            f"{list(cfg.net_arch)}"
+        )
+    return inner
+
+
+def init_policy_record(cfg: TrainConfig) -> dict[str, Any]:
+    """What ``run.json`` says of the policy a fine-tuning run started from: its spec, file, layer digest,
+    timesteps and, for a shipped policy, how it was itself trained (its provenance file's command and
+    commit)."""
+    from risknav.agents.policy import PRETRAINED_DIR
+
+    inner = load_init_policy(cfg)
+    spec = cfg.init_policy
+    if spec.startswith("pretrained:"):
+        path = PRETRAINED_DIR / f"{spec.split(':', 1)[1]}.npz"
+    else:
+        path = Path(spec) / "policy.npz" if Path(spec).is_dir() else Path(spec)
+    record: dict[str, Any] = {
+        "spec": spec,
+        "file": str(path),
+        "weights_sha256": weights_digest(path),
+        "timesteps": inner.meta.get("timesteps"),
+    }
+    side = path.with_suffix(".json")
+    if spec.startswith("pretrained:") and side.is_file():
+        prov = json.loads(side.read_text())
+        record["provenance"] = {k: prov[k] for k in ("command", "git_commit", "train_wall_s") if k in prov}
+    return record
+
+
 def validation_scenarios(cfg: TrainConfig, rooms: int | None = None) -> list[tuple[str, Scenario]]:
     """The run's validation set as ``(group, scenario)`` pairs (a preset's rooms share its group);
     ``rooms`` overrides ``validation_rooms``. Only for runs with a validation set (not the legacy one)."""
@@ -380,7 +444,7 @@ def provenance(cfg: TrainConfig) -> dict[str, Any]:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    return {
+    out: dict[str, Any] = {
         "config": config_dict(cfg),
         "git_commit": commit,
         "command": " ".join(sys.argv),
@@ -393,6 +457,9 @@ def provenance(cfg: TrainConfig) -> dict[str, Any]:
         },
         "machine": platform.platform(),
     }
+    if cfg.init_policy:
+        out["init_policy"] = init_policy_record(cfg)
+    return out
 
 
 def record_validation(
@@ -584,6 +651,7 @@ def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
     rounds: list[dict[str, Any]] = []
     parts: list[Demonstrations] = []
     episodes = 0
+    teacher: str | MlpPolicy = load_init_policy(cfg) if cfg.teacher == "init" else cfg.teacher
     for r in range(cfg.teacher_rounds + 1):
         steps = cfg.teacher_steps if r == 0 else cfg.teacher_round_steps
         driver = None
@@ -591,7 +659,7 @@ def teach(model: Any, cfg: TrainConfig, run_dir: Path) -> Demonstrations:
             driver = MlpPolicy(actor_weights(model), cfg.observation, f"student-{r}", {}).act
         who = cfg.teacher if r == 0 else f"DAgger round {r}"
         with tqdm(total=steps, unit="step", desc=who, file=sys.stderr, mininterval=2.0) as bar:
-            part = collect(env, cfg.teacher, steps, cfg.teacher_noise, cfg.seed, bar.update, driver, episodes)
+            part = collect(env, teacher, steps, cfg.teacher_noise, cfg.seed, bar.update, driver, episodes)
         episodes += part.episodes
         parts.append(part)
         demos = Demonstrations.concat(parts)
@@ -668,6 +736,8 @@ def train(
             training_mix(cfg)  # refuse a test scenario before anything is written
         if cfg.validation_names is not None:
             validation_scenarios(cfg)
+        if cfg.init_policy:
+            load_init_policy(cfg)  # refuse a missing or mismatched policy before anything is written
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = Path(runs_dir) / f"{cfg.run_label}__{cfg.exp_name}__{cfg.seed}__{stamp}"
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -722,6 +792,8 @@ def train(
             device="cpu",
             verbose=0,
         )
+        if cfg.init_policy:  # fine-tuning: the actor and its target start from the given layers
+            set_actor_weights(model, load_init_policy(cfg).weights)
         reset = True
     model.set_logger(logger)
     start = time.time()
