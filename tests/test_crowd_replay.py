@@ -145,6 +145,34 @@ def test_blank_lines_and_spaces_are_accepted(tmp_path: Path) -> None:
     assert load_recording(p).t.size == 2
 
 
+def test_comma_separated_files_with_a_header_and_comments(tmp_path: Path) -> None:
+    """A CSV export reads the same as the tab-separated file: commas are blanks, ``#`` starts a comment
+    and a first line without a number is a header."""
+    tab = tmp_path / "tab.txt"
+    tab.write_text("0\t1\t0.0\t0.5\n10\t1\t1.0\t0.5\n10\t2\t3.0\t3.0\n")
+    csv = tmp_path / "rec.csv"
+    csv.write_text("frame,ped,x,y\n# exported\n0,1,0.0,0.5\n10, 1, 1.0, 0.5  # a comment\n10,2,3.0,3.0\n")
+    a, b = load_recording(tab), load_recording(csv)
+    for field in ("ids", "offsets", "t", "xy"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    # only the first line may be a header: a word later on is still an error naming its line
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,ped,x,y\n0,1,0,0\nframe,ped,x,y\n")
+    with pytest.raises(ConfigError, match=r"line 3: 'frame' is not a number"):
+        load_recording(bad)
+
+
+def test_frames_per_s_sets_the_recording_clock(tmp_path: Path) -> None:
+    p = write(tmp_path, [(0, 1, 0.0, 0.0), (6, 1, 0.6, 0.0), (12, 1, 1.2, 0.0)])
+    np.testing.assert_allclose(load_recording(p).t, [0.0, 0.24, 0.48])  # the ETH/UCY default, 25 per s
+    fifteen = load_recording(p, frames_per_s=15.0)  # biwi_eth.txt's rate: 6 frames per 0.4 s
+    np.testing.assert_allclose(fifteen.t, [0.0, 0.4, 0.8])
+    assert load_recording(p, frames_per_s=15.0) is fifteen and load_recording(p) is not fifteen
+    for bad in (0.0, -2.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="frames_per_s must be a positive number"):
+            load_recording(p, frames_per_s=bad)
+
+
 BAD = {
     "three_fields": ("0\t1\t0\t0\n10\t1\t1\n", "line 2"),
     "five_fields": ("0\t1\t0\t0\t9\n", "line 1"),

@@ -298,6 +298,7 @@ BAD = [
     ),
     ("replay-missing-file", '\n[replay]\nfile = "nope.txt"\n', "replay.file"),
     ("replay-unknown", '\n[replay]\nfile = "nope.txt"\nspeed = 2\n', "replay.speed"),
+    ("replay-frame-rate", '\n[replay]\nfile = "nope.txt"\nframes_per_s = 0\n', "replay.frames_per_s"),
     ("radius-range", "\n[crowd]\ncount = 3\nradius_range_m = [0.3, 0.1]\n", "crowd.radius_range_m"),
 ]
 
@@ -325,6 +326,33 @@ def test_replay_file_resolves_relative_to_the_toml(tmp_path: Path) -> None:
     w = World(s)
     w.spawn(np.random.default_rng(0))
     assert w.obstacle_positions.shape[0] > 0
+
+
+def test_replay_frames_per_s_slows_or_speeds_the_recording(tmp_path: Path) -> None:
+    """``frames_per_s`` is the recording's clock: at half ETH/UCY's 25 frames per second the same file's
+    people walk half as fast, and the option survives a write and a read."""
+    from risknav.sim.scenario import scenario_to_toml
+
+    src = get_scenario("replay-zara").replay
+    assert src is not None
+    (tmp_path / "scene.txt").write_bytes(src.path().read_bytes())
+    speeds = []
+    for fps in (25.0, 12.5):
+        p = _write(
+            tmp_path, ROOM + f'\n[replay]\nfile = "scene.txt"\nspace_scale = 0.3\nframes_per_s = {fps}\n'
+        )
+        s = load_scenario_file(p)
+        assert s.replay is not None and s.replay.frames_per_s == fps
+        if fps != 25.0:
+            assert "frames_per_s = 12.5" in scenario_to_toml(s)
+        w = World(s)
+        w.spawn(np.random.default_rng(0))
+        seen = []
+        for _ in range(40):
+            w.step(0.0, 0.0)
+            seen.append(np.linalg.norm(w.obstacle_velocities[w.obstacle_active], axis=1))
+        speeds.append(float(np.concatenate(seen).mean()))
+    assert speeds[1] == pytest.approx(speeds[0] / 2, rel=0.02)
 
 
 def test_unplaceable_crowd_is_a_config_error() -> None:

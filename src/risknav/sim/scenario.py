@@ -104,6 +104,8 @@ class ReplaySpec:
     time_scale: float = 1.0
     center: tuple[float, float] | None = None
     radius_m: float = 0.06
+    frames_per_s: float = 25.0
+    """The recording's frame rate: recording time is ``frame / frames_per_s`` (25 for ETH/UCY files)."""
     base_dir: str = field(default="", compare=False)
 
     def path(self) -> Path:
@@ -191,7 +193,16 @@ _CROWD_KEYS = {
     "goal_distance_m",
     "turn_rate_std_radps",
 }
-_REPLAY_KEYS = {"file", "start_s", "start_jitter_s", "space_scale", "time_scale", "center", "radius_m"}
+_REPLAY_KEYS = {
+    "file",
+    "start_s",
+    "start_jitter_s",
+    "space_scale",
+    "time_scale",
+    "center",
+    "radius_m",
+    "frames_per_s",
+}
 # which per-obstacle keys each motion takes (a key given to a motion it does not apply to is an error)
 _APPLIES = {
     "constant": ("velocity",),
@@ -534,6 +545,7 @@ def _replay(r: _Reader, t: Mapping[str, Any], source: str) -> ReplaySpec:
         time_scale=r.number(t, "time_scale", "replay", default=1.0, lo=1e-3, hi=1e3),
         center=r.point(t, "center", "replay") if "center" in t else None,
         radius_m=r.number(t, "radius_m", "replay", default=0.06, lo=0.005, hi=2.0),
+        frames_per_s=r.number(t, "frames_per_s", "replay", default=25.0, lo=1e-3, hi=1e6),
         base_dir=base,
     )
     if not spec.path().is_file():
@@ -541,7 +553,7 @@ def _replay(r: _Reader, t: Mapping[str, Any], source: str) -> ReplaySpec:
     from risknav.sim.crowd.replay import load_recording  # read now: a bad row fails at load, not mid-run
 
     try:
-        load_recording(spec.path())
+        load_recording(spec.path(), spec.frames_per_s)
     except ConfigError as exc:
         raise r.fail("replay.file", f"is not a usable recording: {exc}") from None
     return spec
@@ -675,6 +687,8 @@ def _replay_lines(p: ReplaySpec) -> list[str]:
     if p.center is not None:
         out.append(f"center = {_fmt(p.center)}")
     out.append(f"radius_m = {_fmt(p.radius_m)}")
+    if p.frames_per_s != 25.0:
+        out.append(f"frames_per_s = {_fmt(p.frames_per_s)}")
     return out
 
 

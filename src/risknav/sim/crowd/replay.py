@@ -1,8 +1,10 @@
 """``replay``: recorded pedestrians (ETH/UCY trajectory files) replayed as a scene (SPEC 3.6).
 
-A recording is a text file of rows ``frame pedestrian_id x_m y_m`` (tab or space separated); recording
-time is ``frame / 25`` s (the ETH/UCY files advance 10 frames per 0.4 s, i.e. 2.5 Hz). A pedestrian
-exists from its first to its last recorded frame, its position linearly interpolated in between.
+A recording is a text file of rows ``frame pedestrian_id x_m y_m`` (tab, space or comma separated; ``#``
+starts a comment, and a first line without a number is a header); recording time is
+``frame / frames_per_s`` s, 25 by default (the ETH/UCY files advance 10 frames per 0.4 s, i.e. 2.5 Hz).
+A pedestrian exists from its first to its last recorded frame, its position linearly interpolated in
+between.
 
 One episode replays a time window of the recording in the arena: arena time ``t`` is recording time
 ``start_s + t * time_scale`` and an arena position is ``(recorded - center) * space_scale``.
@@ -40,7 +42,7 @@ from risknav.config import ConfigError
 from risknav.sim.crowd.base import CrowdModel, CrowdState, IntArray
 from risknav.types import FloatArray
 
-FRAMES_PER_S = 25.0  # recording time = frame / 25 s
+FRAMES_PER_S = 25.0  # recording time = frame / 25 s unless a recording says otherwise (frames_per_s)
 EXCLUDE_RADIUS_M = 0.3  # SPEC 3.6: pedestrians this near the robot's start or the goal are left out
 PARK_ORIGIN_M = 1.0e4  # parked slot i waits at (PARK_ORIGIN_M + PARK_SPACING_M * i, PARK_ORIGIN_M)
 PARK_SPACING_M = 10.0
@@ -104,16 +106,19 @@ class Recording:
         return 0.5 * (x0 + x1), 0.5 * (y0 + y1)
 
 
-_CACHE: dict[str, tuple[int, int, Recording]] = {}
+_CACHE: dict[tuple[str, float], tuple[int, int, Recording]] = {}
 
 
-def load_recording(path: str | os.PathLike[str]) -> Recording:
-    """Parse a trajectory file (cached per resolved path, modification time and size).
+def load_recording(path: str | os.PathLike[str], frames_per_s: float = FRAMES_PER_S) -> Recording:
+    """Parse a trajectory file (cached per resolved path, frame rate, modification time and size).
 
-    Blank lines are skipped; every other line must hold four finite numbers. Any problem raises
-    :class:`~risknav.config.ConfigError` with one line naming the file (and the line, for a bad row).
+    Blank lines and ``#`` comments are skipped, and so is a first line without a number (a header); every
+    other line must hold four finite numbers. Any problem raises :class:`~risknav.config.ConfigError`
+    with one line naming the file (and the line, for a bad row).
     """
     name = str(path)
+    if not (math.isfinite(frames_per_s) and frames_per_s > 0):
+        raise ConfigError(f"{name}: frames_per_s must be a positive number, got {frames_per_s}")
     p = Path(path)
     try:
         resolved = str(p.resolve())
@@ -122,7 +127,7 @@ def load_recording(path: str | os.PathLike[str]) -> Recording:
         raise ConfigError(f"{name}: replay file not found") from None
     except OSError as exc:
         raise ConfigError(f"{name}: cannot read replay file ({exc.strerror or exc})") from None
-    hit = _CACHE.get(resolved)
+    hit = _CACHE.get((resolved, frames_per_s))
     if hit is not None and hit[0] == st.st_mtime_ns and hit[1] == st.st_size:
         return hit[2]
     try:
@@ -131,14 +136,30 @@ def load_recording(path: str | os.PathLike[str]) -> Recording:
         raise ConfigError(f"{name}: replay file is not UTF-8 text (bad byte at offset {exc.start})") from None
     except OSError as exc:
         raise ConfigError(f"{name}: cannot read replay file ({exc.strerror or exc})") from None
-    rec = parse_recording(text, name)
-    _CACHE[resolved] = (st.st_mtime_ns, st.st_size, rec)
+    rec = parse_recording(text, name, frames_per_s)
+    _CACHE[(resolved, frames_per_s)] = (st.st_mtime_ns, st.st_size, rec)
     return rec
 
 
-def parse_recording(text: str, name: str = "<recording>") -> Recording:
+def _fields(line: str) -> list[str]:
+    """A line's fields: a ``#`` comment dropped, commas read as blanks."""
+    return line.partition("#")[0].replace(",", " ").split()
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def parse_recording(text: str, name: str = "<recording>", frames_per_s: float = FRAMES_PER_S) -> Recording:
     """Parse the text of a trajectory file; ``name`` is used in error messages."""
-    split = [ln.split() for ln in text.splitlines()]
+    split = [_fields(ln) for ln in text.splitlines()]
+    head = next((i for i, s in enumerate(split) if s), None)
+    if head is not None and not any(_is_number(tok) for tok in split[head]):
+        split[head] = []  # a header line ("frame,ped,x,y")
     counts = np.fromiter((len(s) for s in split), dtype=np.int64, count=len(split))
     bad = np.flatnonzero((counts != 0) & (counts != 4))
     if bad.size:
@@ -187,7 +208,7 @@ def parse_recording(text: str, name: str = "<recording>") -> Recording:
         path=name,
         ids=_frozen(ids, np.float64),
         offsets=_frozen(offsets, np.int64),
-        t=_frozen(values[:, 0] / FRAMES_PER_S, np.float64),
+        t=_frozen(values[:, 0] / frames_per_s, np.float64),
         xy=_frozen(values[:, 2:4], np.float64),
     )
 

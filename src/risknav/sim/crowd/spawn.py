@@ -152,7 +152,7 @@ def _replay(
     assert spec is not None
     t0 = spec.start_s + (float(rng.uniform(0.0, spec.start_jitter_s)) if spec.start_jitter_s > 0 else 0.0)
     return replay_episode(
-        load_recording(spec.path()),
+        load_recording(spec.path(), spec.frames_per_s),
         start_s=t0,
         time_scale=spec.time_scale,
         space_scale=spec.space_scale,
