@@ -355,6 +355,23 @@ def test_replay_frames_per_s_slows_or_speeds_the_recording(tmp_path: Path) -> No
     assert speeds[1] == pytest.approx(speeds[0] / 2, rel=0.02)
 
 
+def test_a_recording_at_an_implausible_pace_warns_once_on_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Samples numbered 0, 1, 2, ... at 2.5 Hz read at ETH/UCY's 25 frames per second walk ten times too
+    fast: loading says so on one line (once), and the right ``frames_per_s`` is quiet."""
+    rows = [f"{k}\t{p}\t{0.5 * k + p:.2f}\t{p * 0.8:.2f}" for p in (1, 2) for k in range(12)]
+    (tmp_path / "scene.txt").write_text("\n".join(rows) + "\n")  # 0.5 m per sample: 1.25 m/s at 2.5 Hz
+    p = _write(tmp_path, ROOM + '\n[replay]\nfile = "scene.txt"\nspace_scale = 0.3\n')
+    load_scenario_file(p)
+    load_scenario_file(p)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "12.50 m/s" in err[0] and "frames_per_s" in err[0]
+    good = _write(tmp_path, ROOM + '\n[replay]\nfile = "scene.txt"\nspace_scale = 0.3\nframes_per_s = 2.5\n')
+    load_scenario_file(good)
+    assert capsys.readouterr().err == ""
+
+
 def test_unplaceable_crowd_is_a_config_error() -> None:
     text = ROOM.replace("width_m = 4.0\nheight_m = 4.0", "width_m = 1.0\nheight_m = 1.0")
     text = text.replace("[1.5, 1.5]", "[0.3, 0.3]") + "\n[crowd]\ncount = 5\nclearance_m = 5.0\n"

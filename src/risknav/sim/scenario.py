@@ -550,12 +550,13 @@ def _replay(r: _Reader, t: Mapping[str, Any], source: str) -> ReplaySpec:
     )
     if not spec.path().is_file():
         raise r.fail("replay.file", f"names a file that does not exist: {spec.path()}")
-    from risknav.sim.crowd.replay import load_recording  # read now: a bad row fails at load, not mid-run
+    from risknav.sim.crowd.replay import check_walking_pace, load_recording  # a bad row fails at load
 
     try:
-        load_recording(spec.path(), spec.frames_per_s)
+        recording = load_recording(spec.path(), spec.frames_per_s)
     except ConfigError as exc:
         raise r.fail("replay.file", f"is not a usable recording: {exc}") from None
+    check_walking_pace(recording, spec.frames_per_s)
     return spec
 
 

@@ -29,6 +29,7 @@ import copy
 import heapq
 import math
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -215,6 +216,31 @@ def parse_recording(text: str, name: str = "<recording>", frames_per_s: float = 
 
 def _fmt(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else repr(float(v))
+
+
+WALKING_PACE_MPS = (0.25, 4.0)  # a recording's mean speed outside this is unlikely to be people walking
+_PACE_WARNED: set[tuple[str, float]] = set()
+
+
+def check_walking_pace(recording: Recording, frames_per_s: float = FRAMES_PER_S) -> str | None:
+    """A one-line warning (printed to stderr once per file and rate, and returned) when the recorded people
+    move at a mean speed no pedestrian walks at, the sign of a wrong ``frames_per_s`` or of positions that
+    are not in metres; None when the pace is plausible. Not an error: a scene of runners or of a slow
+    queue may be meant."""
+    speed = scene_summary(recording).mean_speed_mps
+    lo, hi = WALKING_PACE_MPS
+    if lo <= speed <= hi or speed == 0.0 or not math.isfinite(speed):  # 0: nobody has two rows
+        return None
+    message = (
+        f"risknav: warning: {recording.path}: the recorded people move at {speed:.2f} m/s on average "
+        f"with frames_per_s = {_fmt(frames_per_s)} (walking is about 0.7-1.5 m/s); check the recording's "
+        "frame rate (frames_per_s) and that its positions are in metres"
+    )
+    key = (recording.path, frames_per_s)
+    if key not in _PACE_WARNED:
+        _PACE_WARNED.add(key)
+        sys.stderr.write(message + "\n")
+    return message
 
 
 # ------------------------------------------------------------------------------------------- summary
