@@ -340,7 +340,7 @@ def init_policy_record(cfg: TrainConfig) -> dict[str, Any]:
     side = path.with_suffix(".json")
     if spec.startswith("pretrained:") and side.is_file():
         prov = json.loads(side.read_text())
-        record["provenance"] = {k: prov[k] for k in ("command", "git_commit", "train_wall_s") if k in prov}
+        record["provenance"] = {k: prov[k] for k in ("command", "git_commit") if k in prov}
     return record
 
 
