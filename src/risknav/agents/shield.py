@@ -30,6 +30,12 @@ that much per second of look-ahead: constant velocity is a forecast whose error 
 (docs/design.md, "Can the filter predict better?"), and the test then keeps that much more room the
 further ahead it looks.
 
+With ``keep_off_static`` (off by default; ``shield?keep_off_static=1:SPEC``) the last resort changes: when
+no command passes, only the commands that keep the robot's disc off the static returns for the horizon
+are ranked by latest contact, whenever any does (stopping always does, unless the robot already touches
+something). Without it the latest contact may be a drive into a wall, or into a person standing still,
+to put off a walker who is coming anyway (docs/design.md, "Never into what stands still").
+
 It is a filter, not a planner: it never steers towards the goal, and with nothing in range it is inert.
 The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
 """
@@ -64,13 +70,14 @@ class ShieldConfig:
     turns: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)  # fractions of max_w
     escape_s: float = 0.0  # > 0: an action must also leave a way out (_ways_out) clear this long; 0: off
     spread_mps: float = 0.0  # each track's radius grows this much per second of look-ahead; 0: off
+    keep_off_static: bool = False  # True: when nothing passes, never drive into static returns if avoidable
 
     def record(self) -> dict[str, Any]:
         """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
         Without the escape test (``escape_s`` 0) and the spread (``spread_mps`` 0) the record is what it
         was before they existed, so files, results and cached pool rows of that filter keep matching it."""
         out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-        for optional in ("escape_s", "spread_mps"):
+        for optional in ("escape_s", "spread_mps", "keep_off_static"):
             if not out[optional]:
                 del out[optional]
         return out
@@ -94,7 +101,8 @@ class ShieldConfig:
 
     @classmethod
     def from_query(cls, query: str, spec: str = "") -> ShieldConfig:
-        """The constants of a spec's ``key=value&...`` (numeric keys only); a bad one is a ``ConfigError``."""
+        """The constants of a spec's ``key=value&...`` (numbers, and 0 / 1 for ``keep_off_static``); a bad
+        one is a ``ConfigError``."""
         values: dict[str, Any] = {}
         for item in filter(None, query.split("&")):
             key, _, value = item.partition("=")
@@ -102,6 +110,12 @@ class ShieldConfig:
                 raise ConfigError(
                     f"'{spec}': unknown shield option '{key}' (known: {', '.join(_QUERY_KEYS)})"
                 )
+            if key == "keep_off_static":
+                flag = {"1": True, "true": True, "0": False, "false": False}.get(value.lower())
+                if flag is None:
+                    raise ConfigError(f"'{spec}': shield option {key} needs 0 or 1, got '{value}'")
+                values[key] = flag
+                continue
             try:
                 values[key] = float(value)
             except ValueError:
@@ -119,7 +133,7 @@ class ShieldConfig:
             )
 
 
-_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s", "spread_mps")
+_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s", "spread_mps", "keep_off_static")
 """The constants a ``shield?key=value:`` spec may set."""
 
 
@@ -283,9 +297,8 @@ class ScanShield:
         candidates = np.vstack([a[None, :], self.grid])
         escape = self.escape_steps > 0
         spread = self.cfg.spread_mps
-        first, clear = first_contact(
-            _arcs(pose, candidates, self.robot, self.steps), radius, moving, static, self.robot.dt_s, spread
-        )
+        arcs = _arcs(pose, candidates, self.robot, self.steps)
+        first, clear = first_contact(arcs, radius, moving, static, self.robot.dt_s, spread)
         passing = first >= self.steps
         if passing[0] and (not escape or self._escapes(pose, a, radius, moving, static)):
             return np.asarray(action, dtype=np.float32)
@@ -301,7 +314,14 @@ class ScanShield:
         if passing.any():
             best = int(np.argmin(np.where(passing, near, np.inf)))
         else:
-            best = int(np.lexsort((near, -clear, -first))[0])
+            order = np.lexsort((near, -clear, -first))
+            if self.cfg.keep_off_static and static.shape[0]:
+                # true contact (the bare radius) with what stands still, along each command's arc
+                off, _ = first_contact(arcs, ego.radius_m, _NO_TRACKS, static, self.robot.dt_s)
+                keeps_off = off >= self.steps
+                if keeps_off.any():
+                    order = order[keeps_off[order]]
+            best = int(order[0])
         chosen: NDArray[np.float32] = candidates[best].astype(np.float32)
         return chosen
 
@@ -329,6 +349,14 @@ class ScanShield:
         dt = self.robot.dt_s
         first, _ = first_contact(ways, radius, later, static, dt, self.cfg.spread_mps, lead_s=dt)
         return bool((first >= self.escape_steps).any())
+
+
+_NO_TRACKS = TrackSet(
+    ids=np.zeros(0, dtype=np.int64),
+    positions_world=np.zeros((0, 2)),
+    velocities_world=np.zeros((0, 2)),
+    radii_m=np.zeros(0),
+)
 
 
 def _subset(tracks: TrackSet, keep: NDArray[np.bool_]) -> TrackSet:

@@ -562,6 +562,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(ShieldConfig.spread_mps; default 0, off)",
     )
     parser.add_argument(
+        "--shield-keep-off-static",
+        action="store_true",
+        help="with --shield: when no command passes, never one that drives into the static returns while "
+        "another keeps off them (ShieldConfig.keep_off_static; default off)",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -592,12 +598,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
-    if (args.shield_escape or args.shield_spread or args.shield_horizon is not None) and not args.shield:
-        raise ValueError("--shield-escape, --shield-horizon and --shield-spread need --shield")
+    options = args.shield_escape or args.shield_spread or args.shield_keep_off_static
+    if (options or args.shield_horizon is not None) and not args.shield:
+        raise ValueError(
+            "--shield-escape, --shield-horizon, --shield-spread and --shield-keep-off-static need --shield"
+        )
     shield: bool | ShieldConfig = False
     if args.shield:
         horizon = {} if args.shield_horizon is None else {"horizon_s": args.shield_horizon}
-        shield = ShieldConfig(escape_s=args.shield_escape, spread_mps=args.shield_spread, **horizon)
+        shield = ShieldConfig(
+            escape_s=args.shield_escape,
+            spread_mps=args.shield_spread,
+            keep_off_static=args.shield_keep_off_static,
+            **horizon,
+        )
     tests = tuple(args.tests) if args.tests else None
     if args.pool:
         if args.run_dir or not args.out:
