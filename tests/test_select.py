@@ -363,14 +363,18 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-horizon", "2.0"]) == 0
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-escape", "2.4"]) == 0
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-spread", "0.03"]) == 0
+    assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-keep-off-static"]) == 0
     assert main(["select", "--pool", "a", "--out", out]) == 0
     assert seen == [
         ShieldConfig(horizon_s=2.0),
         ShieldConfig(escape_s=2.4),
         ShieldConfig(spread_mps=0.03),
+        ShieldConfig(keep_off_static=True),
         False,
     ]
     assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
+    assert "need --shield" in capsys.readouterr().err
+    assert main(["select", "--pool", "a", "--out", out, "--shield-keep-off-static"]) != 0
     assert "need --shield" in capsys.readouterr().err
 
 

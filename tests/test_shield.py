@@ -212,3 +212,46 @@ def test_the_spread_has_a_record_and_a_spec_only_when_on() -> None:
         load_policy("shield?spread_mps=-0.1:pretrained:k1")
     with pytest.raises(ConfigError, match="finite"):
         ShieldConfig(spread_mps=math.inf)
+
+
+def _wall_ahead(distance_m: float) -> Scan:
+    angles = np.deg2rad(np.arange(360.0))
+    ranges = np.full(360, np.inf)
+    front = np.cos(angles) > 0.5
+    ranges[front] = distance_m / np.cos(angles[front])
+    ranges[ranges > 0.6] = np.inf
+    return Scan(ranges)
+
+
+def test_keep_off_static_never_drives_into_the_wall_to_put_off_a_walker() -> None:
+    """A wall 0.2 m ahead and a faster walker 0.45 m behind, coming on: no command passes. The plain
+    filter's latest contact is an arc into the wall; with keep_off_static it sends one that keeps the
+    robot's disc off the wall for the whole horizon (the walker's contact is not the robot's doing)."""
+    from risknav.agents.shield import _NO_TRACKS, _arcs, _static_points
+
+    scan, tracks = _wall_ahead(0.2), _tracks((-0.45, 0.0, 0.3, 0.0, 0.15))
+    ego = EgoState(Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, 0.105)
+    stop = np.array([-1.0, 0.0], dtype=np.float32)
+    plain, keep = ScanShield(), ScanShield(config=ShieldConfig(keep_off_static=True))
+    a, b = plain.filter(stop, scan, tracks, ego), keep.filter(stop, scan, tracks, ego)
+    assert plain.interventions == keep.interventions == 1
+    static = _static_points(scan, (0.0, 0.0, 0.0), tracks)
+    paths = _arcs((0.0, 0.0, 0.0), np.vstack([a, b]).astype(np.float64), plain.robot, plain.steps)
+    into_static, _ = first_contact(paths, 0.105, _NO_TRACKS, static, plain.robot.dt_s)
+    assert into_static[0] < plain.steps <= into_static[1]
+    # where a command passes, or nothing is near, it changes nothing
+    for shield in (ScanShield(), ScanShield(config=ShieldConfig(keep_off_static=True))):
+        assert np.array_equal(shield.filter(stop, _empty_scan(), tracks.__class__.empty(), ego), stop)
+        assert np.array_equal(shield.filter(stop, _wall_ahead(0.4), TrackSet.empty(), ego), stop)
+
+
+def test_keep_off_static_has_a_record_and_a_spec_only_when_on() -> None:
+    assert "keep_off_static" not in ShieldConfig().record()
+    on = ShieldConfig(spread_mps=0.03, keep_off_static=True)
+    assert on.record()["keep_off_static"] is True and ShieldConfig.from_record(on.record()) == on
+    spec = "shield?spread_mps=0.03&keep_off_static=True:pretrained:k1"
+    pol = load_policy(spec)
+    assert isinstance(pol, ShieldedPolicy) and pol.config == on and pol.name == spec
+    assert load_policy("shield?keep_off_static=1:pretrained:k1").config == ShieldConfig(keep_off_static=True)
+    with pytest.raises(ConfigError, match="needs 0 or 1"):
+        load_policy("shield?keep_off_static=maybe:pretrained:k1")
