@@ -317,7 +317,7 @@ class ScanShield:
             order = np.lexsort((near, -clear, -first))
             if self.cfg.keep_off_static and static.shape[0]:
                 # true contact (the bare radius) with what stands still, along each command's arc
-                off, _ = first_contact(arcs, ego.radius_m, _NO_TRACKS, static, self.robot.dt_s)
+                off, _ = first_contact(arcs, ego.radius_m, TrackSet.empty(), static, self.robot.dt_s)
                 keeps_off = off >= self.steps
                 if keeps_off.any():
                     order = order[keeps_off[order]]
@@ -349,14 +349,6 @@ class ScanShield:
         dt = self.robot.dt_s
         first, _ = first_contact(ways, radius, later, static, dt, self.cfg.spread_mps, lead_s=dt)
         return bool((first >= self.escape_steps).any())
-
-
-_NO_TRACKS = TrackSet(
-    ids=np.zeros(0, dtype=np.int64),
-    positions_world=np.zeros((0, 2)),
-    velocities_world=np.zeros((0, 2)),
-    radii_m=np.zeros(0),
-)
 
 
 def _subset(tracks: TrackSet, keep: NDArray[np.bool_]) -> TrackSet:

@@ -15,6 +15,9 @@ from typing import Any
 
 from risknav.config import ConfigError, RobotConfig
 
+REPLAY_FRAMES_PER_S = 25.0
+"""The ETH/UCY recordings' frame rate: a ``[replay]`` table's default ``frames_per_s``."""
+
 SCRIPTED_MOTIONS = ("constant", "random", "static")
 REACTIVE_MOTIONS = ("social-force", "orca")
 MOTIONS = (*SCRIPTED_MOTIONS, "random-walk", *REACTIVE_MOTIONS)
@@ -104,7 +107,7 @@ class ReplaySpec:
     time_scale: float = 1.0
     center: tuple[float, float] | None = None
     radius_m: float = 0.06
-    frames_per_s: float = 25.0
+    frames_per_s: float = REPLAY_FRAMES_PER_S
     """The recording's frame rate: recording time is ``frame / frames_per_s`` (25 for ETH/UCY files)."""
     base_dir: str = field(default="", compare=False)
 
@@ -545,7 +548,7 @@ def _replay(r: _Reader, t: Mapping[str, Any], source: str) -> ReplaySpec:
         time_scale=r.number(t, "time_scale", "replay", default=1.0, lo=1e-3, hi=1e3),
         center=r.point(t, "center", "replay") if "center" in t else None,
         radius_m=r.number(t, "radius_m", "replay", default=0.06, lo=0.005, hi=2.0),
-        frames_per_s=r.number(t, "frames_per_s", "replay", default=25.0, lo=1e-3, hi=1e6),
+        frames_per_s=r.number(t, "frames_per_s", "replay", default=REPLAY_FRAMES_PER_S, lo=1e-3, hi=1e6),
         base_dir=base,
     )
     if not spec.path().is_file():
@@ -688,7 +691,7 @@ def _replay_lines(p: ReplaySpec) -> list[str]:
     if p.center is not None:
         out.append(f"center = {_fmt(p.center)}")
     out.append(f"radius_m = {_fmt(p.radius_m)}")
-    if p.frames_per_s != 25.0:
+    if p.frames_per_s != REPLAY_FRAMES_PER_S:
         out.append(f"frames_per_s = {_fmt(p.frames_per_s)}")
     return out
 

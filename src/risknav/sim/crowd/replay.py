@@ -41,9 +41,10 @@ from numpy.typing import NDArray
 
 from risknav.config import ConfigError
 from risknav.sim.crowd.base import CrowdModel, CrowdState, IntArray
+from risknav.sim.scenario import REPLAY_FRAMES_PER_S
 from risknav.types import FloatArray
 
-FRAMES_PER_S = 25.0  # recording time = frame / 25 s unless a recording says otherwise (frames_per_s)
+FRAMES_PER_S = REPLAY_FRAMES_PER_S  # recording time = frame / 25 s unless a recording says otherwise
 EXCLUDE_RADIUS_M = 0.3  # SPEC 3.6: pedestrians this near the robot's start or the goal are left out
 PARK_ORIGIN_M = 1.0e4  # parked slot i waits at (PARK_ORIGIN_M + PARK_SPACING_M * i, PARK_ORIGIN_M)
 PARK_SPACING_M = 10.0
