@@ -628,7 +628,7 @@ def export_policy(model: Any, cfg: TrainConfig, path: Path, extra: dict[str, Any
     meta = {
         "algorithm": "TD3",
         "net_arch": list(cfg.net_arch),
-        "train_config": provenance(cfg)["config"],
+        "train_config": config_dict(cfg),
         **extra,
     }
     if cfg.shield:  # trained behind the filter: every file of the run loads behind it
