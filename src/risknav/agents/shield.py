@@ -74,8 +74,9 @@ class ShieldConfig:
 
     def record(self) -> dict[str, Any]:
         """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
-        Without the escape test (``escape_s`` 0) and the spread (``spread_mps`` 0) the record is what it
-        was before they existed, so files, results and cached pool rows of that filter keep matching it."""
+        Without the escape test (``escape_s`` 0), the spread (``spread_mps`` 0) and ``keep_off_static`` the
+        record is what it was before they existed, so files, results and cached pool rows of that filter
+        keep matching it."""
         out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
         for optional in ("escape_s", "spread_mps", "keep_off_static"):
             if not out[optional]:

@@ -177,9 +177,7 @@ def parse_recording(text: str, name: str = "<recording>", frames_per_s: float = 
     except ValueError:
         for row in rows:
             for tok in split[row]:
-                try:
-                    float(tok)
-                except ValueError:
+                if not _is_number(tok):
                     raise ConfigError(
                         f"{name}, line {row + 1}: '{tok[:40]}' is not a number "
                         "(want 'frame pedestrian_id x_m y_m')"
