@@ -17,13 +17,34 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.agents.policy import ObservationSpec
-from risknav.config import ConfigError
+from risknav.config import ConfigError, ObservationConfig
 
 FORMAT = "risknav-policy-v1"
 
 
+GOAL_HORIZON_KEY = "goal_horizon_m"
+"""A policy header's optional goal horizon: the actor reads a goal further than this many metres as if it
+were this far, on the same bearing (docs/design.md, "A goal further than the rooms it learned in")."""
+
+
+def goal_horizon(meta: dict[str, Any], where: str) -> float | None:
+    """A header's goal horizon in metres (None: absent); anything but a positive finite number is a
+    one-line :class:`ConfigError` naming ``where``."""
+    value = meta.get(GOAL_HORIZON_KEY)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
+        raise ConfigError(f"{where}: {GOAL_HORIZON_KEY} must be a positive number of metres, got {value!r}")
+    return float(value)
+
+
 class MlpPolicy:
-    """A deterministic actor ``a = tanh(W_n relu(... relu(W_0 o + b_0)))`` in numpy."""
+    """A deterministic actor ``a = tanh(W_n relu(... relu(W_0 o + b_0)))`` in numpy.
+
+    With ``goal_horizon_m`` in ``meta`` the goal distance slot of the observation (``o_g``'s first entry,
+    the distance over ``ObservationConfig.goal_distance_scale_m``) is capped at that distance before the
+    first layer: a goal 9 m away is read as one 3 m away on the same bearing, a carrot the actor learned
+    to drive to. Nothing else of the observation changes, and nearer goals are read as they are."""
 
     def __init__(
         self,
@@ -37,9 +58,17 @@ class MlpPolicy:
         self.name = name
         self.meta = meta
         self.observation_size: int | None = int(weights[0][0].shape[1])
+        horizon = goal_horizon(meta, name)
+        self._goal_cap: float | None = None
+        if horizon is not None:
+            self._goal_cap = horizon / ObservationConfig().goal_distance_scale_m
 
     def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         x = np.asarray(obs, dtype=np.float32)
+        slot = self.observation.scan_sectors  # o_l fills the first scan_sectors entries, then o_g
+        if self._goal_cap is not None and x[slot] > self._goal_cap:
+            x = x.copy()
+            x[slot] = self._goal_cap
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(self.weights):
             x = w @ x + b

@@ -33,7 +33,13 @@ from typing import Any
 
 from risknav.agents.policy import load_policy
 from risknav.agents.shield import ShieldConfig, ShieldedPolicy
-from risknav.agents.td3 import load_policy_file, weights_digest, with_header
+from risknav.agents.td3 import (
+    GOAL_HORIZON_KEY,
+    goal_horizon,
+    load_policy_file,
+    weights_digest,
+    with_header,
+)
 from risknav.agents.train import TrainConfig
 from risknav.config import VALIDATION_SEED, from_mapping
 from risknav.evaluation.rollout import evaluate_many
@@ -352,6 +358,7 @@ def select_pool(
     final_rooms: int | None = None,
     references: tuple[str, ...] = (),
     shield: bool | ShieldConfig = False,
+    goal_horizon_m: float | None = None,
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
     (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
@@ -360,7 +367,9 @@ def select_pool(
     out the clearly worse, since its scores of the leaders lie within its noise. ``references``
     (``baseline:NAME`` planners) are scored on the deciding round's set for scale, never chosen. With
     ``shield`` every candidate is scored behind the scan-only safety filter (its default constants), the
-    way it would then be shipped; references are scored as they are."""
+    way it would then be shipped; references are scored as they are. With ``goal_horizon_m`` every
+    source is scored (and the winner shipped) as a copy of its file in ``out_dir/goal-horizon/`` whose
+    header has that goal horizon (``MlpPolicy``): the same layers, a goal further away read as that far."""
     if len(set(sources)) != len(sources):
         raise ValueError("--pool: a source is named twice")
     if finalists < 0 or (final_rooms is not None and final_rooms < 1):
@@ -375,6 +384,8 @@ def select_pool(
     validation = TrainConfig(validation=names or POOL_VALIDATION)
     plan = validation_plan(validation, None, rooms, episodes, room_episodes)
     files = [(spec, path) for spec, path, _ in members]
+    if goal_horizon_m is not None:
+        files = [(spec, _with_goal_horizon(spec, path, out_dir, goal_horizon_m)) for spec, path in files]
     summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir, shield)
     deciding = plan
     if 0 < finalists < len(members):
@@ -413,11 +424,23 @@ def select_pool(
             )
         summary = {**summary, "references": rows}
         (out_dir / "references.json").write_text(json.dumps(rows, indent=1))
+    if goal_horizon_m is not None:  # what a shipped winner's pool record says it was scored with
+        summary = {**summary, GOAL_HORIZON_KEY: goal_horizon_m}
+        if not 0 < finalists < len(members):
+            _write_json(out_dir / "selection.json", summary)
     provenance = next(meta for spec, _, meta in members if spec == summary["selected"])
     (out_dir / "provenance.json").write_text(
         json.dumps({"source": summary["selected"], **provenance}, indent=1)
     )
     return summary
+
+
+def _with_goal_horizon(spec: str, path: Path, out_dir: Path, metres: float) -> Path:
+    """A copy of a pool member's file whose header caps the goal distance the actor reads at ``metres``."""
+    goal_horizon({GOAL_HORIZON_KEY: metres}, "--goal-horizon")  # a bad value fails before any episode
+    target = out_dir / "goal-horizon" / (re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_.") + ".npz")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return with_header(path, target, {GOAL_HORIZON_KEY: metres})
 
 
 def _compact(row: dict[str, Any]) -> dict[str, Any]:
@@ -568,6 +591,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "another keeps off them (ShieldConfig.keep_off_static; default off)",
     )
     parser.add_argument(
+        "--goal-horizon",
+        type=float,
+        default=None,
+        metavar="M",
+        help="with --pool: score (and ship) every candidate reading a goal further than M metres as M away, "
+        "on its bearing (the policy header's goal_horizon_m; default: the goal as it is)",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -630,12 +661,15 @@ def run(args: argparse.Namespace) -> int:
             args.final_rooms,
             tuple(args.references),
             shield,
+            args.goal_horizon,
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
             command = shlex.join(sys.argv)  # as run.json records a training command
             print(f"shipped as pretrained:{args.ship} -> {ship_pool(out, args.ship, summary, command)}")
         return 0
+    if args.goal_horizon is not None:
+        raise ValueError("--goal-horizon is a --pool option")
     if not args.run_dir:
         raise ValueError("name a run folder (or choose among runs with --pool SRC ... --out DIR)")
     summary = select(
