@@ -476,3 +476,24 @@ def test_jitter_and_arena_values_reach_the_record(tmp_path: Path) -> None:
     assert (s.jitter_position_m, s.jitter_heading_rad) == (0.1, 0.1)
     assert s.robot_heading_rad == 3.0
     assert np.allclose(s.robot_start, (1.0, 0.0)) and np.allclose(s.goal, (-1.0, 1.0))
+
+
+OUTSIDE = sorted((Path(__file__).parents[1] / "benchmarks" / "scenarios" / "outside").glob("*.toml"))
+
+
+def test_the_outside_scenes_load_and_are_no_registered_or_validation_scenario() -> None:
+    from risknav.env import CrowdNavEnv
+    from risknav.sim.generator import TRAINING_REPLAYS
+
+    assert len(OUTSIDE) == 10
+    registered = set(registered_names())
+    for path in OUTSIDE:
+        scen = load_scenario_file(path)
+        assert scen.name == f"outside-{path.stem}" and scen.name not in registered
+        assert not scen.name.startswith("gen-")
+        if scen.replay is not None:  # only recordings that no test replays
+            assert f"ethucy/{scen.replay.path().name}" in TRAINING_REPLAYS
+        env = CrowdNavEnv(scenario=scen, perception="oracle")
+        obs, _ = env.reset(seed=1_000_000)
+        assert np.isfinite(obs).all()
+        env.close()

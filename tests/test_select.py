@@ -355,8 +355,11 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     seen: list[object] = []
 
     def fake_pool(*args: object) -> dict:  # type: ignore[type-arg]
-        seen.append(args[-1])
+        seen.append(args[-2])  # the filter (the last argument is the goal horizon)
+        horizons.append(args[-1])
         return {"selected": "x"}
+
+    horizons: list[object] = []
 
     monkeypatch.setattr(select_mod, "select_pool", fake_pool)
     out = str(tmp_path / "o")
@@ -365,13 +368,16 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-spread", "0.03"]) == 0
     assert main(["select", "--pool", "a", "--out", out, "--shield", "--shield-keep-off-static"]) == 0
     assert main(["select", "--pool", "a", "--out", out]) == 0
+    assert main(["select", "--pool", "a", "--out", out, "--goal-horizon", "3"]) == 0
     assert seen == [
         ShieldConfig(horizon_s=2.0),
         ShieldConfig(escape_s=2.4),
         ShieldConfig(spread_mps=0.03),
         ShieldConfig(keep_off_static=True),
         False,
+        False,
     ]
+    assert horizons == [None] * 5 + [3.0]
     assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
     assert "need --shield" in capsys.readouterr().err
     assert main(["select", "--pool", "a", "--out", out, "--shield-keep-off-static"]) != 0
@@ -422,3 +428,66 @@ def test_shipping_the_same_network_behind_another_filter_keeps_how_it_was_chosen
     select_mod.ship_pool(tmp_path / "other", "guarded", other, "y")
     meta = json.loads((pretrained / "guarded.json").read_text())
     assert "filter_pool" not in meta and meta["pool"]["selected"] == runs[0]
+
+
+def test_a_goal_horizon_caps_the_goal_distance_the_actor_reads(tmp_path: Path) -> None:
+    from risknav.agents.td3 import load_policy_file, with_header
+    from risknav.config import ConfigError
+
+    # the first layer copies the goal-distance slot (index 36 after 36 sectors) to the first action
+    w0 = np.zeros((4, 47))
+    w0[0, 36] = 1.0
+    weights = [(w0, np.zeros(4)), (np.eye(2, 4), np.zeros(2))]
+    plain = save_policy_file(tmp_path / "p.npz", weights, ObservationSpec(scan_sectors=36), {})
+    capped = with_header(plain, tmp_path / "h.npz", {"goal_horizon_m": 3.0})
+    obs = np.zeros(47, np.float32)
+    obs[37] = 0.3  # a bearing's sine: must pass unchanged
+    far, near = obs.copy(), obs.copy()
+    far[36], near[36] = 1.0, 0.4  # 5 m or more; 2 m (the distance over 5 m)
+    assert load_policy_file(plain).act(far)[0] == pytest.approx(np.tanh(1.0))
+    policy = load_policy_file(capped)
+    assert policy.act(far)[0] == pytest.approx(np.tanh(0.6))  # read as 3 m away
+    assert policy.act(near)[0] == pytest.approx(np.tanh(0.4))  # nearer than the horizon: as it is
+    assert far[36] == 1.0  # the caller's observation is not touched
+    for bad in (0.0, -1.0, "3", True, float("inf")):
+        with_header(plain, tmp_path / "bad.npz", {"goal_horizon_m": bad})
+        with pytest.raises(ConfigError, match="goal_horizon_m must be a positive number"):
+            load_policy_file(tmp_path / "bad.npz")
+
+
+def test_pool_with_a_goal_horizon_scores_and_ships_copies_with_it(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import risknav.agents.policy as policy_mod
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.policy import load_policy
+    from risknav.agents.td3 import load_policy_file, weights_digest
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    scored: list[Path] = []
+
+    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+        scored.append(path)
+        return _scored(path.name, 1.0 if "b" in path.name else 0.5, plan)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    runs = _runs(tmp_path, {"a": -5.0, "b": 5.0})
+    out = tmp_path / "pool"
+    select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1)
+    summary = select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1, goal_horizon_m=3.0)
+    assert len(scored) == 4  # a row scored without the horizon is not reused: the file differs
+    assert all(load_policy_file(p).meta["goal_horizon_m"] == 3.0 for p in scored[2:])
+    assert summary["goal_horizon_m"] == 3.0 and summary["selected"] == runs[1]
+    assert json.loads((out / "selection.json").read_text())["goal_horizon_m"] == 3.0
+    select_mod.ship_pool(out, "far", summary, "risknav select --pool a b --goal-horizon 3")
+    shipped = load_policy("pretrained:far")
+    assert shipped.meta["goal_horizon_m"] == 3.0  # type: ignore[attr-defined]
+    assert weights_digest(pretrained / "far.npz") == weights_digest(tmp_path / "b" / "selected.npz")
+    assert json.loads((pretrained / "far.json").read_text())["pool"]["goal_horizon_m"] == 3.0
+    with pytest.raises(ValueError, match="goal_horizon_m must be a positive number"):
+        select_mod.select_pool(runs, out, 1, 1, ("train",), 1, 1, goal_horizon_m=-1.0)
+
+
+def test_goal_horizon_is_a_pool_option(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["select", str(tmp_path), "--goal-horizon", "3"]) != 0
+    assert "--goal-horizon is a --pool option" in capsys.readouterr().err
