@@ -90,6 +90,8 @@ def test_the_crowd_policy_was_chosen_among_runs_on_validation() -> None:
             best = next(c for c in chooser["candidates"] if c["source"] == chooser["selected"])
             assert best["weights_sha256"] == weights_digest(crowd)
             assert not {g for c in chooser["candidates"] for g in c["groups"]} & set(suite_membership())
+            # the goal horizon in its header is the one that pool scored it with (absent: none)
+            assert policy.inner.meta.get("goal_horizon_m") == chooser.get("goal_horizon_m")  # type: ignore[attr-defined]
     if pool["selected"].startswith("pretrained:"):  # still shipped under its own name: the same network
         own = PRETRAINED_DIR / f"{pool['selected'].split(':', 1)[1]}.npz"
         assert weights_digest(own) == weights_digest(crowd)
