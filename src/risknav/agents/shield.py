@@ -36,7 +36,12 @@ are ranked by latest contact, whenever any does (stopping always does, unless th
 something). Without it the latest contact may be a drive into a wall, or into a person standing still,
 to put off a walker who is coming anyway (docs/design.md, "Never into what stands still").
 
-It is a filter, not a planner: it never steers towards the goal, and with nothing in range it is inert.
+With ``route`` (off by default; ``shield?route=1:SPEC``) the policy is shown, instead of its goal, a nearer
+one on the shortest way round what the scan has shown, whenever that stands between the robot and its
+goal (:mod:`risknav.agents.route`): the policy has no memory, and behind a wall longer than its laser's
+range it would follow the wall back and forth (docs/design.md, "A way round").
+
+The filter itself is not a planner: it never steers towards the goal, and with nothing in range it is inert.
 The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
 """
 
@@ -52,7 +57,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.agents.policy import ObservationSpec, Policy, bind_policy
-from risknav.config import ConfigError, RobotConfig
+from risknav.agents.route import ScanRoute
+from risknav.config import ConfigError, ObservationConfig, RobotConfig
 from risknav.types import EgoState, FloatArray, Scan, TrackSet
 
 if TYPE_CHECKING:
@@ -71,6 +77,7 @@ class ShieldConfig:
     escape_s: float = 0.0  # > 0: an action must also leave a way out (_ways_out) clear this long; 0: off
     spread_mps: float = 0.0  # each track's radius grows this much per second of look-ahead; 0: off
     keep_off_static: bool = False  # True: when nothing passes, never drive into static returns if avoidable
+    route: bool = False  # True: show the policy a way round walls its scan has shown (agents/route.py)
 
     def record(self) -> dict[str, Any]:
         """The constants as JSON keeps them (tuples as lists): a result's or a policy file's ``shield``.
@@ -78,7 +85,7 @@ class ShieldConfig:
         record is what it was before they existed, so files, results and cached pool rows of that filter
         keep matching it."""
         out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-        for optional in ("escape_s", "spread_mps", "keep_off_static"):
+        for optional in ("escape_s", "spread_mps", "keep_off_static", "route"):
             if not out[optional]:
                 del out[optional]
         return out
@@ -102,8 +109,8 @@ class ShieldConfig:
 
     @classmethod
     def from_query(cls, query: str, spec: str = "") -> ShieldConfig:
-        """The constants of a spec's ``key=value&...`` (numbers, and 0 / 1 for ``keep_off_static``); a bad
-        one is a ``ConfigError``."""
+        """The constants of a spec's ``key=value&...`` (numbers, and 0 / 1 for ``keep_off_static`` and
+        ``route``); a bad one is a ``ConfigError``."""
         values: dict[str, Any] = {}
         for item in filter(None, query.split("&")):
             key, _, value = item.partition("=")
@@ -111,7 +118,7 @@ class ShieldConfig:
                 raise ConfigError(
                     f"'{spec}': unknown shield option '{key}' (known: {', '.join(_QUERY_KEYS)})"
                 )
-            if key == "keep_off_static":
+            if key in _SWITCHES:
                 flag = {"1": True, "true": True, "0": False, "false": False}.get(value.lower())
                 if flag is None:
                     raise ConfigError(f"'{spec}': shield option {key} needs 0 or 1, got '{value}'")
@@ -134,8 +141,10 @@ class ShieldConfig:
             )
 
 
-_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s", "spread_mps", "keep_off_static")
+_QUERY_KEYS = ("horizon_s", "margin_m", "moving_mps", "escape_s", "spread_mps", "keep_off_static", "route")
 """The constants a ``shield?key=value:`` spec may set."""
+_SWITCHES = ("keep_off_static", "route")
+"""The keys of those that are 0 or 1."""
 
 
 def _commands_grid(cfg: ShieldConfig) -> NDArray[np.float64]:
@@ -374,6 +383,7 @@ class ShieldedPolicy:
         self.observation: ObservationSpec = inner.observation
         self.observation_size = inner.observation_size
         self.shield = ScanShield(config=self.config)
+        self.route = ScanRoute(self.shield.robot.radius_m) if self.config.route else None
         self.env: CrowdNavEnv | None = None
         self.meta: dict[str, Any] = dict(getattr(inner, "meta", {}))
 
@@ -381,6 +391,10 @@ class ShieldedPolicy:
         self.env = env
         if self.shield.robot != env.robot_cfg:
             self.shield = ScanShield(env.robot_cfg, self.config)
+            if self.route is not None:
+                self.route = ScanRoute(env.robot_cfg.radius_m)
+        if self.route is not None:
+            self.route.reset()  # a new episode: nothing seen yet
         bind_policy(self.inner, env)
 
     def act(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -389,14 +403,48 @@ class ShieldedPolicy:
                 f"{self.name} reads the robot's scan and tracks: bind(env) after every env.reset()"
             )
         env = self.env
-        return self.act_on(obs, env.last_scan, env.last_tracks, env.ego_state())
+        return self.act_on(obs, env.last_scan, env.last_tracks, env.ego_state(), env.world.goal)
 
     def act_on(
-        self, obs: NDArray[np.float32], scan: Scan | None, tracks: TrackSet, ego: EgoState
+        self,
+        obs: NDArray[np.float32],
+        scan: Scan | None,
+        tracks: TrackSet,
+        ego: EgoState,
+        goal: FloatArray | None = None,
     ) -> NDArray[np.float32]:
         """The filtered action for ``obs`` given the scan, tracks and odometry it was built from (the ROS
-        node's path, which has no env)."""
+        node's path, which has no env); with ``route``, ``goal`` (world frame) is the goal ``obs`` was
+        built for, and the policy may be shown a nearer one on the way round."""
+        if self.route is not None and goal is not None:
+            obs = self._routed(obs, scan, tracks, ego, goal)
         return self.shield.filter(self.inner.act(obs), scan, tracks, ego)
+
+    def _routed(
+        self, obs: NDArray[np.float32], scan: Scan | None, tracks: TrackSet, ego: EgoState, goal: FloatArray
+    ) -> NDArray[np.float32]:
+        """``obs`` with its goal entries (``o_g``: distance over the goal scale, clipped; sin and cos of the
+        bearing) for the goal the route shows, when it shows another."""
+        assert self.route is not None
+        pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
+        speed = (
+            np.hypot(tracks.velocities_world[:, 0], tracks.velocities_world[:, 1])
+            if len(tracks)
+            else np.zeros(0)
+        )
+        self.route.update(scan, pose, _subset(tracks, speed > self.config.moving_mps))
+        shown = self.route.goal_for(pose, np.asarray(goal, dtype=np.float64))
+        if np.array_equal(shown, goal):
+            return obs
+        dx, dy = shown[0] - pose[0], shown[1] - pose[1]
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
+        slot = self.observation.scan_sectors  # o_l fills the first scan_sectors entries, then o_g
+        out = np.array(obs, dtype=np.float32)
+        out[slot] = min(1.0, math.hypot(dx, dy) / ObservationConfig().goal_distance_scale_m)
+        out[slot + 1] = math.sin(bearing)
+        out[slot + 2] = math.cos(bearing)
+        return out
 
 
 class ShieldedEnv(gym.ActionWrapper):  # type: ignore[type-arg]

@@ -591,6 +591,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "another keeps off them (ShieldConfig.keep_off_static; default off)",
     )
     parser.add_argument(
+        "--shield-route",
+        action="store_true",
+        help="with --shield: show the policy a way round what its scan has shown when that stands between "
+        "it and the goal (ShieldConfig.route; default off)",
+    )
+    parser.add_argument(
         "--goal-horizon",
         type=float,
         default=None,
@@ -629,10 +635,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.room_episodes < 1:
         raise ValueError("--episodes and --room-episodes must be >= 1")
-    options = args.shield_escape or args.shield_spread or args.shield_keep_off_static
+    options = args.shield_escape or args.shield_spread or args.shield_keep_off_static or args.shield_route
     if (options or args.shield_horizon is not None) and not args.shield:
         raise ValueError(
-            "--shield-escape, --shield-horizon, --shield-spread and --shield-keep-off-static need --shield"
+            "--shield-escape, --shield-horizon, --shield-spread, --shield-keep-off-static and --shield-route "
+            "need --shield"
         )
     shield: bool | ShieldConfig = False
     if args.shield:
@@ -641,6 +648,7 @@ def run(args: argparse.Namespace) -> int:
             escape_s=args.shield_escape,
             spread_mps=args.shield_spread,
             keep_off_static=args.shield_keep_off_static,
+            route=args.shield_route,
             **horizon,
         )
     tests = tuple(args.tests) if args.tests else None

@@ -1,0 +1,207 @@
+"""A way round what the robot has seen: the goal the policy is shown when a wall stands between.
+
+The policy of SPEC 6 has no memory: behind a wall longer than its laser's 0.6 m it follows the wall back
+and forth until the time runs out (docs/design.md, "A way round"). :class:`ScanRoute` remembers what the
+scan has shown of the world and, only when that memory puts something between the robot and its goal,
+shows the policy a nearer goal on the shortest way round instead: a carrot. It is the classic answer to
+navigation in an unknown map (plan on what is known, assume what is unknown is free, replan as it is
+seen), with the learned policy as the local controller that still drives, among people, to what it is
+shown.
+
+- **Memory.** An occupancy grid of ``CELL_M`` cells over a square of ``2 * HALF_M`` around the first pose,
+  in the odometry frame, fed only by the scan: each static return (one that does not belong to a moving
+  track) raises its cell by ``HIT``, each cell a beam passes through lowers it by ``MISS`` (0 to
+  ``CAP``); a cell at ``OCCUPIED`` or more is taken as seen to be occupied. A person who stood still and
+  walks off is cleared by the beams that pass where they stood.
+- **When.** The straight segment from the robot to the goal passes within ``robot radius + CLEAR_M`` of
+  a cell seen occupied. Otherwise the policy sees its true goal, so in open rooms nothing changes.
+- **Where.** The shortest 8-connected path on the grid from the robot to the goal, over a box around the
+  two and what is known between them: occupied cells are impassable, cells within ``robot radius +
+  INFLATE_M`` of one cost ``NEAR_COST`` times more, unknown and free cells cost their length. The goal
+  shown is the path's point ``CARROT_M`` along it (or the goal, if nearer). With no path the true goal
+  is shown.
+
+It sees what the policy's observation is built from and the odometry, nothing more: no map is given. The
+constants are fixed here, from the robot's size and the laser's range, not tuned on any scenario.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import distance_transform_edt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from risknav.types import FloatArray, Scan, TrackSet
+
+CELL_M = 0.1  # grid cell
+HALF_M = 32.0  # the grid spans this much on each side of the first pose
+HIT, MISS, CAP, OCCUPIED = 3, 1, 9, 3  # occupancy counts: a return raises, a beam through lowers
+CLEAR_M = 0.05  # the straight way is free if it keeps this much beyond the robot's radius off what is seen
+INFLATE_M = 0.1  # cells within the robot's radius plus this of an occupied one cost more
+NEAR_COST = 20.0
+CARROT_M = 1.0  # how far along the way round the goal shown lies
+MARGIN_M = 3.0  # the planning box: robot, goal and what is known between, plus this much around
+MOVING_MARGIN_M = 0.05  # a return within a moving track's radius plus this belongs to the track
+
+
+class ScanRoute:
+    """The memory and the way round (module docstring); :meth:`reset` at each new episode."""
+
+    def __init__(self, robot_radius_m: float) -> None:
+        self.robot_radius_m = robot_radius_m
+        self.cells = int(round(2 * HALF_M / CELL_M))
+        self.grid: NDArray[np.int8] | None = None
+        self.origin = np.zeros(2)
+        self.detours = 0  # control steps on which a nearer goal was shown
+        self.plans = 0
+
+    def reset(self) -> None:
+        self.grid = None
+
+    # ------------------------------------------------------------------------------------------- memory
+    def _index(self, points: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        ij = np.floor((points - self.origin) / CELL_M).astype(np.intp) + self.cells // 2
+        inside: NDArray[np.bool_] = np.asarray(((ij >= 0) & (ij < self.cells)).all(axis=1))
+        return ij, inside
+
+    def update(self, scan: Scan | None, pose: tuple[float, float, float], moving: TrackSet) -> None:
+        """Fold one scan, taken at ``pose``, into the memory (returns on moving tracks left out)."""
+        if self.grid is None:
+            self.grid = np.zeros((self.cells, self.cells), dtype=np.int8)
+            self.origin = np.array(pose[:2], dtype=np.float64)
+        if scan is None:
+            return
+        r = np.asarray(scan.ranges_m, dtype=np.float64)
+        valid = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
+        none = ~np.isnan(r) & ~valid & ((r > scan.range_max_m) | np.isinf(r))  # no return: free to range
+        reach = np.where(valid, r, np.where(none, scan.range_max_m, 0.0))
+        ang = scan.angles_rad() + pose[2]
+        ux, uy = np.cos(ang), np.sin(ang)
+        steps = np.arange(0.5 * CELL_M, scan.range_max_m, CELL_M)
+        passed = steps[None, :] < (reach[:, None] - CELL_M)  # well short of the return
+        px = pose[0] + ux[:, None] * steps[None, :]
+        py = pose[1] + uy[:, None] * steps[None, :]
+        free = np.stack([px[passed], py[passed]], axis=-1)
+        grid = self.grid
+        ij, inside = self._index(free)
+        if inside.any():
+            flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
+            grid.flat[flat] = np.maximum(grid.flat[flat] - MISS, 0)
+        if valid.any():
+            hits = np.stack([pose[0] + r[valid] * ux[valid], pose[1] + r[valid] * uy[valid]], axis=-1)
+            if len(moving):
+                d = np.hypot(
+                    hits[:, None, 0] - moving.positions_world[None, :, 0],
+                    hits[:, None, 1] - moving.positions_world[None, :, 1],
+                )
+                hits = hits[~(d <= moving.radii_m[None, :] + MOVING_MARGIN_M).any(axis=1)]
+            ij, inside = self._index(hits)
+            if inside.any():
+                flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
+                grid.flat[flat] = np.minimum(grid.flat[flat] + HIT, CAP)
+
+    # --------------------------------------------------------------------------------------------- way
+    def goal_for(self, pose: tuple[float, float, float], goal: FloatArray) -> FloatArray:
+        """The goal to show the policy: ``goal`` itself unless what is known stands between."""
+        if self.grid is None:
+            return np.asarray(goal, dtype=np.float64)
+        here = np.array(pose[:2], dtype=np.float64)
+        there = np.asarray(goal, dtype=np.float64)
+        box = self._box(here, there)
+        if box is None:
+            return there
+        (i0, j0), occupied = box
+        # distance (m) from each cell to the nearest occupied one
+        near = distance_transform_edt(~occupied) * CELL_M
+        if not self._blocked(here, there, i0, j0, near):
+            return there
+        self.plans += 1
+        carrot = self._carrot(here, there, i0, j0, occupied, near)
+        if carrot is None:
+            return there
+        self.detours += 1
+        return carrot
+
+    def _box(self, here: FloatArray, there: FloatArray) -> tuple[tuple[int, int], NDArray[np.bool_]] | None:
+        """The planning box's first cell and its occupied cells; None if nothing there is seen occupied."""
+        assert self.grid is not None
+        lo = np.minimum(here, there) - MARGIN_M
+        hi = np.maximum(here, there) + MARGIN_M
+        (i0, j0), (i1, j1) = self._index(np.stack([lo, hi]))[0]
+        i0, j0 = max(int(i0), 0), max(int(j0), 0)
+        i1, j1 = min(int(i1), self.cells - 1), min(int(j1), self.cells - 1)
+        if i1 <= i0 or j1 <= j0:
+            return None
+        occupied = self.grid[i0 : i1 + 1, j0 : j1 + 1] >= OCCUPIED
+        if not occupied.any():
+            return None
+        return (i0, j0), occupied
+
+    def _cell(self, point: FloatArray, i0: int, j0: int, shape: tuple[int, ...]) -> tuple[int, int]:
+        ij = np.floor((point - self.origin) / CELL_M).astype(np.intp) + self.cells // 2
+        return (min(max(int(ij[0]) - i0, 0), shape[0] - 1), min(max(int(ij[1]) - j0, 0), shape[1] - 1))
+
+    def _point(self, i: int, j: int, i0: int, j0: int) -> FloatArray:
+        return self.origin + (np.array([i + i0, j + j0], dtype=np.float64) - self.cells // 2 + 0.5) * CELL_M
+
+    def _blocked(self, here: FloatArray, there: FloatArray, i0: int, j0: int, near: FloatArray) -> bool:
+        """Whether the straight segment passes within the robot's radius plus ``CLEAR_M`` of the seen."""
+        length = float(np.hypot(*(there - here)))
+        n = max(2, int(math.ceil(length / (0.5 * CELL_M))) + 1)
+        pts = here[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (there - here)[None, :]
+        ij = np.floor((pts - self.origin) / CELL_M).astype(np.intp) + self.cells // 2 - [i0, j0]
+        ok = ((ij >= 0) & (ij < near.shape)).all(axis=1)
+        return bool((near[ij[ok, 0], ij[ok, 1]] < self.robot_radius_m + CLEAR_M).any())
+
+    def _carrot(
+        self,
+        here: FloatArray,
+        there: FloatArray,
+        i0: int,
+        j0: int,
+        occupied: NDArray[np.bool_],
+        near: FloatArray,
+    ) -> FloatArray | None:
+        """The point ``CARROT_M`` along the shortest way round, or None when there is none."""
+        h, w = occupied.shape
+        cost = np.where(near < self.robot_radius_m + INFLATE_M, NEAR_COST, 1.0)
+        idx = np.arange(h * w).reshape(h, w)
+        rows, cols, vals = [], [], []
+        for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            i_lo, i_hi = max(0, -di), h - max(0, di)
+            j_lo, j_hi = max(0, -dj), w - max(0, dj)
+            a = idx[i_lo:i_hi, j_lo:j_hi]  # each cell and its neighbour at (di, dj)
+            b = idx[i_lo + di : i_hi + di, j_lo + dj : j_hi + dj]
+            ca = cost.ravel()[a.ravel()]
+            cb = cost.ravel()[b.ravel()]
+            blocked = occupied.ravel()[a.ravel()] | occupied.ravel()[b.ravel()]
+            step = math.hypot(di, dj) * CELL_M
+            keep = ~blocked
+            rows.append(a.ravel()[keep])
+            cols.append(b.ravel()[keep])
+            vals.append(step * 0.5 * (ca + cb)[keep])
+        graph = coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w)
+        ).tocsr()
+        start = self._cell(here, i0, j0, occupied.shape)
+        end = self._cell(there, i0, j0, occupied.shape)
+        s, e = int(idx[start]), int(idx[end])
+        dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
+        if not np.isfinite(dist[e]):
+            return None
+        path = [e]
+        while path[-1] != s:
+            path.append(int(pred[path[-1]]))
+        path.reverse()  # robot -> goal, cell indices
+        points = np.array([self._point(p // w, p % w, i0, j0) for p in path])
+        points[-1] = there
+        points[0] = here
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        if along[-1] <= CARROT_M:
+            return there
+        k = int(np.searchsorted(along, CARROT_M))
+        return points[k]  # type: ignore[no-any-return]
