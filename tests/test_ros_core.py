@@ -152,7 +152,12 @@ def test_yaw_round_trip() -> None:
 
 
 @pytest.mark.parametrize(
-    ("spec", "scenario"), [("pretrained:k1", "crossing-20"), ("shield:pretrained:k1", "towards-20")]
+    ("spec", "scenario"),
+    [
+        ("pretrained:k1", "crossing-20"),
+        ("shield:pretrained:k1", "towards-20"),
+        ("shield?route=1:pretrained:k1", "blind-corner"),  # the way round, from the node's own goal
+    ],
 )
 def test_core_gives_the_envs_command_step_for_step(spec: str, scenario: str) -> None:
     """The same scan and odometry give the command the in-process policy gives (bit for bit), the
@@ -181,12 +186,14 @@ def test_core_gives_the_envs_command_step_for_step(spec: str, scenario: str) -> 
         obs, _, terminated, truncated, _ = env.step_command(cmd.v_mps, cmd.w_radps)
         if terminated or truncated:
             break
-    if isinstance(policy, ShieldedPolicy):  # the filter did act in this episode, on both sides alike
+    if isinstance(policy, ShieldedPolicy):  # the filter (or the way round) did act, on both sides alike
         assert isinstance(core.policy, ShieldedPolicy)
-        assert (
-            policy.shield.interventions > 0
-            and core.policy.shield.interventions == policy.shield.interventions
-        )
+        assert core.policy.shield.interventions == policy.shield.interventions
+        if policy.route is None:
+            assert policy.shield.interventions > 0
+        else:
+            assert core.policy.route is not None
+            assert policy.route.detours > 0 and core.policy.route.detours == policy.route.detours
 
 
 def test_lockstep_inbox_pairs_by_order_and_waits_for_the_episode_goal() -> None:

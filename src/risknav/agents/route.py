@@ -77,7 +77,7 @@ class ScanRoute:
             return
         r = np.asarray(scan.ranges_m, dtype=np.float64)
         valid = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
-        none = ~np.isnan(r) & ~valid & ((r > scan.range_max_m) | np.isinf(r))  # no return: free to range
+        none = r > scan.range_max_m  # no return (inf): free out to the range; nan, 0 or -inf: nothing known
         reach = np.where(valid, r, np.where(none, scan.range_max_m, 0.0))
         ang = scan.angles_rad() + pose[2]
         ux, uy = np.cos(ang), np.sin(ang)
@@ -115,11 +115,10 @@ class ScanRoute:
         if box is None:
             return there
         (i0, j0), occupied = box
-        # distance (m) from each cell to the nearest occupied one
-        near = distance_transform_edt(~occupied) * CELL_M
-        if not self._blocked(here, there, i0, j0, near):
+        if not self._blocked(here, there, i0, j0, occupied):
             return there
         self.plans += 1
+        near = distance_transform_edt(~occupied) * CELL_M  # from each cell to the nearest occupied one (m)
         carrot = self._carrot(here, there, i0, j0, occupied, near)
         if carrot is None:
             return there
@@ -148,14 +147,28 @@ class ScanRoute:
     def _point(self, i: int, j: int, i0: int, j0: int) -> FloatArray:
         return self.origin + (np.array([i + i0, j + j0], dtype=np.float64) - self.cells // 2 + 0.5) * CELL_M
 
-    def _blocked(self, here: FloatArray, there: FloatArray, i0: int, j0: int, near: FloatArray) -> bool:
-        """Whether the straight segment passes within the robot's radius plus ``CLEAR_M`` of the seen."""
+    def _blocked(
+        self, here: FloatArray, there: FloatArray, i0: int, j0: int, occupied: NDArray[np.bool_]
+    ) -> bool:
+        """Whether the straight segment passes within the robot's radius plus ``CLEAR_M`` of the seen: some
+        cell it crosses has an occupied cell that near, centre to centre."""
         length = float(np.hypot(*(there - here)))
         n = max(2, int(math.ceil(length / (0.5 * CELL_M))) + 1)
         pts = here[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (there - here)[None, :]
         ij = np.floor((pts - self.origin) / CELL_M).astype(np.intp) + self.cells // 2 - [i0, j0]
-        ok = ((ij >= 0) & (ij < near.shape)).all(axis=1)
-        return bool((near[ij[ok, 0], ij[ok, 1]] < self.robot_radius_m + CLEAR_M).any())
+        ok = ((ij >= 0) & (ij < occupied.shape)).all(axis=1)
+        crossed = np.unique(ij[ok], axis=0)
+        if not crossed.shape[0]:
+            return False
+        reach = self.robot_radius_m + CLEAR_M
+        pad = int(math.ceil(reach / CELL_M))  # only occupied cells this close to the crossed ones can count
+        lo = np.maximum(crossed.min(axis=0) - pad, 0)
+        hi = crossed.max(axis=0) + pad + 1
+        seen = np.argwhere(occupied[lo[0] : hi[0], lo[1] : hi[1]]) + lo
+        if not seen.shape[0]:
+            return False
+        d2 = ((crossed[:, None, :] - seen[None, :, :]) ** 2).sum(axis=2)
+        return bool((np.sqrt(d2.min(axis=1).astype(np.float64)) * CELL_M < reach).any())
 
     def _carrot(
         self,

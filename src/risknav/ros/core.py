@@ -274,9 +274,12 @@ class NavigationCore:
         command_from_action(self._act(obs, scan, tracks, ego), self.robot)
 
     def reset(self) -> None:
-        """Forget the tracks (a new episode, or a jump back in time)."""
+        """Forget the tracks and, for a policy with ``route``, what its scans have shown (a new episode, or
+        a jump back in time)."""
         self.perception.reset()
         self.tracks = TrackSet.empty()
+        if isinstance(self.policy, ShieldedPolicy) and self.policy.route is not None:
+            self.policy.route.reset()
 
     def set_goal(self, x_m: float, y_m: float, frame_id: str) -> str | None:
         """Take a goal (odom frame; an empty frame id means the odom frame); returns a warning if refused."""
@@ -342,8 +345,8 @@ class NavigationCore:
         self, obs: NDArray[np.float32], scan: Scan, tracks: TrackSet, ego: EgoState
     ) -> NDArray[np.float32]:
         """The policy's action; a ``shield:`` policy filters it on this scan and these tracks."""
-        if isinstance(self.policy, ShieldedPolicy):
-            return self.policy.act_on(obs, scan, tracks, ego)
+        if isinstance(self.policy, ShieldedPolicy):  # with route, the goal it may show a way round to
+            return self.policy.act_on(obs, scan, tracks, ego, self.goal_world)
         return self.policy.act(obs)
 
     def _idle(self) -> Command:

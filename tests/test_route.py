@@ -1,0 +1,124 @@
+"""The way round what the scan has shown (``risknav.agents.route``, ``shield?route=1:``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from risknav.agents.policy import load_policy
+from risknav.agents.route import CARROT_M, ScanRoute
+from risknav.agents.shield import ShieldConfig, ShieldedPolicy
+from risknav.config import ConfigError
+from risknav.evaluation.rollout import make_env, run_episode
+from risknav.sim.scenarios import get_scenario
+from risknav.types import Scan, TrackSet
+
+
+def _wall_scan(pose: tuple[float, float, float], wall_y: float, x_range: tuple[float, float]) -> Scan:
+    """The 0.6 m scan at ``pose`` of a wall along ``y = wall_y`` for x in ``x_range`` (nothing else)."""
+    ang = pose[2] + np.arange(360) * 2.0 * math.pi / 360
+    ranges = np.full(360, np.inf)
+    s = np.sin(ang)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wall_y - pose[1]) / s
+    x = pose[0] + t * np.cos(ang)
+    hit = (t > 0) & (t <= 0.6) & (x >= x_range[0]) & (x <= x_range[1])
+    ranges[hit] = t[hit]
+    return Scan(ranges)
+
+
+def test_nothing_seen_in_the_way_shows_the_true_goal() -> None:
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, 0.0)
+    route.update(Scan(np.full(360, np.inf)), pose, TrackSet.empty())
+    goal = np.array([3.0, 0.0])
+    assert np.array_equal(route.goal_for(pose, goal), goal)
+    # a wall beside the way, not across it
+    route.update(_wall_scan(pose, 0.5, (-1.0, 1.0)), pose, TrackSet.empty())
+    assert np.array_equal(route.goal_for(pose, goal), goal)
+    assert route.detours == 0
+
+
+def test_a_wall_across_the_way_shows_a_nearer_goal_round_its_end() -> None:
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)  # facing a long wall 0.4 m ahead: the 0.6 m scan sees |x| <= 0.45 of it
+    route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
+    goal = np.array([0.0, 2.0])
+    shown = route.goal_for(pose, goal)
+    assert not np.array_equal(shown, goal) and route.detours == 1
+    assert float(np.hypot(*shown)) == pytest.approx(CARROT_M, abs=0.15)
+    assert abs(shown[0]) > 0.45 + 0.105  # round an end of what it has seen, the robot's radius clear
+
+
+def test_beams_through_where_something_stood_clear_it() -> None:
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)
+    goal = np.array([0.0, 2.0])
+    route.update(_wall_scan(pose, 0.4, (-0.3, 0.3)), pose, TrackSet.empty())  # someone standing still
+    assert not np.array_equal(route.goal_for(pose, goal), goal)
+    for _ in range(5):  # ... who has gone: the beams pass
+        route.update(Scan(np.full(360, np.inf)), pose, TrackSet.empty())
+    assert np.array_equal(route.goal_for(pose, goal), goal)
+
+
+def test_returns_of_moving_tracks_are_not_remembered() -> None:
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)
+    walker = TrackSet(np.array([0]), np.array([[0.0, 0.5]]), np.array([[0.3, 0.0]]), np.array([0.2]))
+    route.update(_wall_scan(pose, 0.4, (-0.15, 0.15)), pose, walker)
+    assert np.array_equal(route.goal_for(pose, np.array([0.0, 2.0])), np.array([0.0, 2.0]))
+
+
+def test_route_has_a_record_and_a_spec_only_when_on() -> None:
+    assert "route" not in ShieldConfig().record()
+    on = ShieldConfig(spread_mps=0.03, route=True)
+    assert on.record()["route"] is True and ShieldConfig.from_record(on.record()) == on
+    pol = load_policy(on.spec_prefix() + "pretrained:k1")
+    assert isinstance(pol, ShieldedPolicy) and pol.config == on and pol.route is not None
+    assert load_policy("shield:pretrained:k1").route is None  # type: ignore[attr-defined]
+    with pytest.raises(ConfigError, match="needs 0 or 1"):
+        load_policy("shield?route=2:pretrained:k1")
+
+
+def test_the_route_takes_the_policy_round_a_wall_it_cannot_see_past() -> None:
+    """A 4 m wall between start and goal, its end out of the laser's range: the policy alone follows it
+    back and forth; with the route it gets round, and the same seed gives the same episode."""
+    room = replace(
+        get_scenario("empty"),
+        name="wall",
+        arena_width_m=5.0,
+        arena_height_m=5.0,
+        walls=((-2.5, 0.0, 1.5, 0.0),),
+        random_start_goal=False,
+        robot_start=(-0.5, -1.5),
+        robot_heading_rad=math.pi / 2,
+        goal=(-0.5, 1.5),
+        time_limit_s=75.0,
+    )
+    plain = load_policy("shield:pretrained:crowd-v16-seed1")
+    routed = load_policy("shield?route=1:pretrained:crowd-v16-seed1")
+    env = make_env(plain, room)
+    assert run_episode(env, plain, 1_000_000).outcome == "timeout"
+    first = run_episode(env, routed, 1_000_000)
+    assert first.outcome == "success"
+    assert routed.route.detours > 0  # type: ignore[attr-defined]
+    again = run_episode(env, routed, 1_000_000)
+    assert (again.outcome, again.steps) == (first.outcome, first.steps)
+
+
+def test_bad_readings_are_neither_free_nor_occupied() -> None:
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)
+    goal = np.array([0.0, 2.0])
+    route.update(_wall_scan(pose, 0.4, (-0.3, 0.3)), pose, TrackSet.empty())
+    bad = np.full(360, np.nan)
+    bad[::3], bad[1::3] = 0.0, -np.inf
+    for _ in range(5):  # garbage clears nothing: what was seen stays
+        route.update(Scan(bad), pose, TrackSet.empty())
+    assert not np.array_equal(route.goal_for(pose, goal), goal)
+    fresh = ScanRoute(0.105)
+    fresh.update(Scan(bad), pose, TrackSet.empty())  # ... and marks nothing
+    assert fresh.grid is not None and not fresh.grid.any()
