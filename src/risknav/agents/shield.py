@@ -282,12 +282,7 @@ class ScanShield:
         if not np.isfinite(a).all():
             return np.asarray(action, dtype=np.float32)  # the env names the bad action; do not hide it
         pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
-        speed = (
-            np.hypot(tracks.velocities_world[:, 0], tracks.velocities_world[:, 1])
-            if len(tracks)
-            else np.zeros(0)
-        )
-        moving = _subset(tracks, speed > self.cfg.moving_mps)
+        moving = _moving(tracks, self.cfg.moving_mps)
         static = _static_points(scan, pose, moving) if scan is not None else np.zeros((0, 2))
         radius = ego.radius_m + self.cfg.margin_m
         # what no tested path can reach is left out (exactly: the robot's centre moves at most max_v per
@@ -361,6 +356,14 @@ class ScanShield:
         return bool((first >= self.escape_steps).any())
 
 
+def _moving(tracks: TrackSet, moving_mps: float) -> TrackSet:
+    """The tracks faster than ``moving_mps``: those predicted, whose scan returns are not held still."""
+    if not len(tracks):
+        return tracks
+    speed = np.hypot(tracks.velocities_world[:, 0], tracks.velocities_world[:, 1])
+    return _subset(tracks, speed > moving_mps)
+
+
 def _subset(tracks: TrackSet, keep: NDArray[np.bool_]) -> TrackSet:
     if keep.all():
         return tracks
@@ -427,12 +430,7 @@ class ShieldedPolicy:
         bearing) for the goal the route shows, when it shows another."""
         assert self.route is not None
         pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
-        speed = (
-            np.hypot(tracks.velocities_world[:, 0], tracks.velocities_world[:, 1])
-            if len(tracks)
-            else np.zeros(0)
-        )
-        self.route.update(scan, pose, _subset(tracks, speed > self.config.moving_mps))
+        self.route.update(scan, pose, _moving(tracks, self.config.moving_mps))
         shown = self.route.goal_for(pose, np.asarray(goal, dtype=np.float64))
         if np.array_equal(shown, goal):
             return obs
