@@ -63,8 +63,12 @@ class ScanRoute:
         self.grid = None
 
     # ------------------------------------------------------------------------------------------- memory
+    def _ij(self, points: FloatArray) -> NDArray[np.intp]:
+        """The grid cell (row, column) of each world point, inside the grid or not."""
+        return np.floor((points - self.origin) / CELL_M).astype(np.intp) + self.cells // 2
+
     def _index(self, points: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-        ij = np.floor((points - self.origin) / CELL_M).astype(np.intp) + self.cells // 2
+        ij = self._ij(points)
         inside: NDArray[np.bool_] = np.asarray(((ij >= 0) & (ij < self.cells)).all(axis=1))
         return ij, inside
 
@@ -141,11 +145,13 @@ class ScanRoute:
         return (i0, j0), occupied
 
     def _cell(self, point: FloatArray, i0: int, j0: int, shape: tuple[int, ...]) -> tuple[int, int]:
-        ij = np.floor((point - self.origin) / CELL_M).astype(np.intp) + self.cells // 2
+        ij = self._ij(point)
         return (min(max(int(ij[0]) - i0, 0), shape[0] - 1), min(max(int(ij[1]) - j0, 0), shape[1] - 1))
 
-    def _point(self, i: int, j: int, i0: int, j0: int) -> FloatArray:
-        return self.origin + (np.array([i + i0, j + j0], dtype=np.float64) - self.cells // 2 + 0.5) * CELL_M
+    def _points(self, i: NDArray[np.intp], j: NDArray[np.intp], i0: int, j0: int) -> FloatArray:
+        """The world centres of the box's cells (``i``, ``j``), the box starting at cell (``i0``, ``j0``)."""
+        ij = np.stack([i + i0, j + j0], axis=-1).astype(np.float64)
+        return self.origin + (ij - self.cells // 2 + 0.5) * CELL_M  # type: ignore[no-any-return]
 
     def _blocked(
         self, here: FloatArray, there: FloatArray, i0: int, j0: int, occupied: NDArray[np.bool_]
@@ -155,7 +161,7 @@ class ScanRoute:
         length = float(np.hypot(*(there - here)))
         n = max(2, int(math.ceil(length / (0.5 * CELL_M))) + 1)
         pts = here[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (there - here)[None, :]
-        ij = np.floor((pts - self.origin) / CELL_M).astype(np.intp) + self.cells // 2 - [i0, j0]
+        ij = self._ij(pts) - [i0, j0]
         ok = ((ij >= 0) & (ij < occupied.shape)).all(axis=1)
         crossed = np.unique(ij[ok], axis=0)
         if not crossed.shape[0]:
@@ -210,7 +216,8 @@ class ScanRoute:
         while path[-1] != s:
             path.append(int(pred[path[-1]]))
         path.reverse()  # robot -> goal, cell indices
-        points = np.array([self._point(p // w, p % w, i0, j0) for p in path])
+        cells = np.array(path, dtype=np.intp)
+        points = self._points(cells // w, cells % w, i0, j0)
         points[-1] = there
         points[0] = here
         along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
