@@ -227,7 +227,8 @@ def test_keep_off_static_never_drives_into_the_wall_to_put_off_a_walker() -> Non
     """A wall 0.2 m ahead and a faster walker 0.45 m behind, coming on: no command passes. The plain
     filter's latest contact is an arc into the wall; with keep_off_static it sends one that keeps the
     robot's disc off the wall for the whole horizon (the walker's contact is not the robot's doing)."""
-    from risknav.agents.shield import _arcs, _static_points
+    from risknav.agents.route import static_returns
+    from risknav.agents.shield import _arcs
 
     scan, tracks = _wall_ahead(0.2), _tracks((-0.45, 0.0, 0.3, 0.0, 0.15))
     ego = EgoState(Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, 0.105)
@@ -235,7 +236,7 @@ def test_keep_off_static_never_drives_into_the_wall_to_put_off_a_walker() -> Non
     plain, keep = ScanShield(), ScanShield(config=ShieldConfig(keep_off_static=True))
     a, b = plain.filter(stop, scan, tracks, ego), keep.filter(stop, scan, tracks, ego)
     assert plain.interventions == keep.interventions == 1
-    static = _static_points(scan, (0.0, 0.0, 0.0), tracks)
+    static = static_returns(scan, (0.0, 0.0, 0.0), tracks)
     paths = _arcs((0.0, 0.0, 0.0), np.vstack([a, b]).astype(np.float64), plain.robot, plain.steps)
     into_static, _ = first_contact(paths, 0.105, TrackSet.empty(), static, plain.robot.dt_s)
     assert into_static[0] < plain.steps <= into_static[1]

@@ -48,6 +48,24 @@ MARGIN_M = 3.0  # the planning box: robot, goal and what is known between, plus 
 MOVING_MARGIN_M = 0.05  # a return within a moving track's radius plus this belongs to the track
 
 
+def static_returns(scan: Scan, pose: tuple[float, float, float], moving: TrackSet) -> FloatArray:
+    """World-frame returns of ``scan`` (taken at ``pose``) that do not belong to a moving track: those
+    the route remembers and the safety filter holds still."""
+    r = np.asarray(scan.ranges_m, dtype=np.float64)
+    ok = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
+    if not ok.any():
+        return np.zeros((0, 2))
+    ang = scan.angles_rad()[ok] + pose[2]
+    pts = np.stack([pose[0] + r[ok] * np.cos(ang), pose[1] + r[ok] * np.sin(ang)], axis=-1)
+    if len(moving):
+        d = np.hypot(
+            pts[:, None, 0] - moving.positions_world[None, :, 0],
+            pts[:, None, 1] - moving.positions_world[None, :, 1],
+        )
+        pts = pts[~(d <= moving.radii_m[None, :] + MOVING_MARGIN_M).any(axis=1)]
+    return pts
+
+
 class ScanRoute:
     """The memory and the way round (module docstring); :meth:`reset` at each new episode."""
 
@@ -96,14 +114,7 @@ class ScanRoute:
             flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
             grid.flat[flat] = np.maximum(grid.flat[flat] - MISS, 0)
         if valid.any():
-            hits = np.stack([pose[0] + r[valid] * ux[valid], pose[1] + r[valid] * uy[valid]], axis=-1)
-            if len(moving):
-                d = np.hypot(
-                    hits[:, None, 0] - moving.positions_world[None, :, 0],
-                    hits[:, None, 1] - moving.positions_world[None, :, 1],
-                )
-                hits = hits[~(d <= moving.radii_m[None, :] + MOVING_MARGIN_M).any(axis=1)]
-            ij, inside = self._index(hits)
+            ij, inside = self._index(static_returns(scan, pose, moving))
             if inside.any():
                 flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
                 grid.flat[flat] = np.minimum(grid.flat[flat] + HIT, CAP)

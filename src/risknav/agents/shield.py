@@ -57,7 +57,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from risknav.agents.policy import ObservationSpec, Policy, bind_policy
-from risknav.agents.route import ScanRoute
+from risknav.agents.route import ScanRoute, static_returns
 from risknav.config import ConfigError, ObservationConfig, RobotConfig
 from risknav.types import EgoState, FloatArray, Scan, TrackSet
 
@@ -208,23 +208,6 @@ def _ways_out(
     return out, first
 
 
-def _static_points(scan: Scan, pose: tuple[float, float, float], moving: TrackSet) -> FloatArray:
-    """World-frame returns of ``scan`` that do not belong to a moving track."""
-    r = np.asarray(scan.ranges_m, dtype=np.float64)
-    ok = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
-    if not ok.any():
-        return np.zeros((0, 2))
-    ang = scan.angles_rad()[ok] + pose[2]
-    pts = np.stack([pose[0] + r[ok] * np.cos(ang), pose[1] + r[ok] * np.sin(ang)], axis=-1)
-    if len(moving):
-        d = np.hypot(
-            pts[:, None, 0] - moving.positions_world[None, :, 0],
-            pts[:, None, 1] - moving.positions_world[None, :, 1],
-        )
-        pts = pts[~(d <= moving.radii_m[None, :] + 0.05).any(axis=1)]
-    return pts
-
-
 def first_contact(
     centres: NDArray[np.float64],
     robot_radius_m: float,
@@ -283,7 +266,7 @@ class ScanShield:
             return np.asarray(action, dtype=np.float32)  # the env names the bad action; do not hide it
         pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
         moving = _moving(tracks, self.cfg.moving_mps)
-        static = _static_points(scan, pose, moving) if scan is not None else np.zeros((0, 2))
+        static = static_returns(scan, pose, moving) if scan is not None else np.zeros((0, 2))
         radius = ego.radius_m + self.cfg.margin_m
         # what no tested path can reach is left out (exactly: the robot's centre moves at most max_v per
         # second, a track at its own speed, over one period and the horizon)

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 
 from risknav.agents.policy import Policy, bind_policy, load_policy
-from risknav.agents.shield import ShieldConfig, _static_points, _subset
+from risknav.agents.route import static_returns
+from risknav.agents.shield import ShieldConfig, _subset
 from risknav.config import EVALUATION_SEED, VALIDATION_SEED, ConfigError
 from risknav.evaluation.rollout import make_env
 from risknav.risk.cone import time_to_collision
@@ -301,7 +302,7 @@ def _sample(
         keep &= twin.obstacle_active[j]  # a respawn or a finished replay track is no future to score
     if not keep.any():
         return
-    static = _static_points(env.last_scan, pose, moving) if env.last_scan is not None else np.zeros((0, 2))
+    static = static_returns(env.last_scan, pose, moving) if env.last_scan is not None else np.zeros((0, 2))
     forecasts = {name: PREDICTORS[name](moving, history, static, dt, steps) for name in predictors}
     forecasts[REFERENCE] = _straight(world.obstacle_positions[j], world.obstacle_velocities[j], dt, steps)
     for name, f in forecasts.items():
