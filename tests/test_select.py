@@ -21,6 +21,16 @@ def _policy(path: Path, forward_bias: float) -> None:
     save_policy_file(path, weights, ObservationSpec(scan_sectors=36, perception="oracle"), {})
 
 
+def _pretrained_dir(tmp_path: Path, monkeypatch) -> Path:  # type: ignore[no-untyped-def]
+    """An empty folder standing in for the shipped policies (``pretrained:NAME`` resolves there)."""
+    import risknav.agents.policy as policy_mod
+
+    pretrained = tmp_path / "pretrained"
+    pretrained.mkdir()
+    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    return pretrained
+
+
 def test_select_ranks_checkpoints_and_copies_the_best(tmp_path: Path) -> None:
     run = tmp_path / "run"
     (run / "checkpoints").mkdir(parents=True)
@@ -48,12 +58,9 @@ def test_select_without_checkpoints_is_a_one_line_error(tmp_path: Path, capsys) 
 
 
 def test_ship_installs_the_selected_policy_with_provenance(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    import risknav.agents.policy as policy_mod
     from risknav.agents.policy import load_policy
 
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    pretrained = _pretrained_dir(tmp_path, monkeypatch)
     run = tmp_path / "run"
     (run / "checkpoints").mkdir(parents=True)
     (run / "run.json").write_text(json.dumps({"config": {"scenario": "empty"}, "git_commit": "abc"}))
@@ -89,12 +96,9 @@ def _runs(tmp_path: Path, biases: dict[str, float]) -> list[str]:
 
 
 def test_pool_chooses_among_runs_on_one_validation_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    import risknav.agents.policy as policy_mod
     from risknav.agents.policy import load_policy
 
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    pretrained = _pretrained_dir(tmp_path, monkeypatch)
     still, forward = tmp_path / "still", tmp_path / "forward"
     _run_with_selected(still, -5.0, "aaa")  # stands still: never arrives
     _run_with_selected(forward, 5.0, "bbb")  # drives straight on: arrives when nothing is in the way
@@ -289,15 +293,12 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
 
 
 def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    import risknav.agents.policy as policy_mod
     import risknav.evaluation.select as select_mod
     from risknav.agents.policy import load_policy
     from risknav.agents.shield import ShieldedPolicy
     from risknav.agents.td3 import weights_digest
 
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    pretrained = _pretrained_dir(tmp_path, monkeypatch)
     shielded: list[bool] = []
 
     def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
@@ -388,15 +389,12 @@ def test_shipping_the_same_network_behind_another_filter_keeps_how_it_was_chosen
     tmp_path: Path,
     monkeypatch,  # type: ignore[no-untyped-def]
 ) -> None:
-    import risknav.agents.policy as policy_mod
     import risknav.evaluation.select as select_mod
     from risknav.agents.policy import load_policy
     from risknav.agents.shield import ShieldConfig
     from risknav.agents.td3 import weights_digest
 
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    pretrained = _pretrained_dir(tmp_path, monkeypatch)
 
     def fake(path: Path, plan: list, workers: int, shield: object = False) -> dict:  # type: ignore[type-arg]
         return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
@@ -456,14 +454,11 @@ def test_a_goal_horizon_caps_the_goal_distance_the_actor_reads(tmp_path: Path) -
 
 
 def test_pool_with_a_goal_horizon_scores_and_ships_copies_with_it(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    import risknav.agents.policy as policy_mod
     import risknav.evaluation.select as select_mod
     from risknav.agents.policy import load_policy
     from risknav.agents.td3 import load_policy_file, weights_digest
 
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    monkeypatch.setattr(policy_mod, "PRETRAINED_DIR", pretrained)
+    pretrained = _pretrained_dir(tmp_path, monkeypatch)
     scored: list[Path] = []
 
     def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
