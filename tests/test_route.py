@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from risknav.agents.policy import load_policy
-from risknav.agents.route import CARROT_M, ScanRoute
+from risknav.agents.route import CARROT_M, HIT, OCCUPIED, ScanRoute
 from risknav.agents.shield import ShieldConfig, ShieldedPolicy
 from risknav.config import ConfigError
 from risknav.evaluation.rollout import make_env, run_episode
 from risknav.sim.scenarios import get_scenario
-from risknav.types import Scan, TrackSet
+from risknav.types import EgoState, Pose2D, Scan, TrackSet
 
 
 def _wall_scan(pose: tuple[float, float, float], wall_y: float, x_range: tuple[float, float]) -> Scan:
@@ -30,6 +30,14 @@ def _wall_scan(pose: tuple[float, float, float], wall_y: float, x_range: tuple[f
     return Scan(ranges)
 
 
+def _look(
+    route: ScanRoute, scan: Scan, pose: tuple[float, float, float], tracks: TrackSet | None = None
+) -> None:
+    """The same scan as often as it takes to mark a cell (three times)."""
+    for _ in range(OCCUPIED // HIT):
+        route.update(scan, pose, TrackSet.empty() if tracks is None else tracks)
+
+
 def test_nothing_seen_in_the_way_shows_the_true_goal() -> None:
     route = ScanRoute(0.105)
     pose = (0.0, 0.0, 0.0)
@@ -37,7 +45,7 @@ def test_nothing_seen_in_the_way_shows_the_true_goal() -> None:
     goal = np.array([3.0, 0.0])
     assert np.array_equal(route.goal_for(pose, goal), goal)
     # a wall beside the way, not across it
-    route.update(_wall_scan(pose, 0.5, (-1.0, 1.0)), pose, TrackSet.empty())
+    _look(route, _wall_scan(pose, 0.5, (-1.0, 1.0)), pose)
     assert np.array_equal(route.goal_for(pose, goal), goal)
     assert route.detours == 0
 
@@ -45,7 +53,7 @@ def test_nothing_seen_in_the_way_shows_the_true_goal() -> None:
 def test_a_wall_across_the_way_shows_a_nearer_goal_round_its_end() -> None:
     route = ScanRoute(0.105)
     pose = (0.0, 0.0, math.pi / 2)  # facing a long wall 0.4 m ahead: the 0.6 m scan sees |x| <= 0.45 of it
-    route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
+    _look(route, _wall_scan(pose, 0.4, (-5.0, 5.0)), pose)
     goal = np.array([0.0, 2.0])
     shown = route.goal_for(pose, goal)
     assert not np.array_equal(shown, goal) and route.detours == 1
@@ -57,19 +65,49 @@ def test_beams_through_where_something_stood_clear_it() -> None:
     route = ScanRoute(0.105)
     pose = (0.0, 0.0, math.pi / 2)
     goal = np.array([0.0, 2.0])
-    route.update(_wall_scan(pose, 0.4, (-0.3, 0.3)), pose, TrackSet.empty())  # someone standing still
+    _look(route, _wall_scan(pose, 0.4, (-0.3, 0.3)), pose)  # someone standing still
     assert not np.array_equal(route.goal_for(pose, goal), goal)
     for _ in range(5):  # ... who has gone: the beams pass
         route.update(Scan(np.full(360, np.inf)), pose, TrackSet.empty())
     assert np.array_equal(route.goal_for(pose, goal), goal)
 
 
+def test_what_one_scan_showed_is_not_yet_in_the_way() -> None:
+    """A return or two (a walker the tracker missed, going past) marks nothing; the third scan does."""
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)
+    goal = np.array([0.0, 2.0])
+    for _ in range(OCCUPIED // HIT - 1):
+        route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
+    assert np.array_equal(route.goal_for(pose, goal), goal)
+    route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
+    assert not np.array_equal(route.goal_for(pose, goal), goal)
+
+
 def test_returns_of_moving_tracks_are_not_remembered() -> None:
     route = ScanRoute(0.105)
     pose = (0.0, 0.0, math.pi / 2)
     walker = TrackSet(np.array([0]), np.array([[0.0, 0.5]]), np.array([[0.3, 0.0]]), np.array([0.2]))
-    route.update(_wall_scan(pose, 0.4, (-0.15, 0.15)), pose, walker)
+    _look(route, _wall_scan(pose, 0.4, (-0.15, 0.15)), pose, walker)
     assert np.array_equal(route.goal_for(pose, np.array([0.0, 2.0])), np.array([0.0, 2.0]))
+
+
+def test_the_filter_keeps_every_disc_track_out_of_the_memory() -> None:
+    """A disc the perception tracks is the policy's, moving or standing: the route remembers walls and
+    clutter only. (Walkers the tracker held as still, or saw slowing down, were remembered where they had
+    been, and in a corridor those ghosts sent the way round towards other walkers.)"""
+    pol = load_policy("shield?route=1:pretrained:k1")
+    assert isinstance(pol, ShieldedPolicy) and pol.route is not None
+    pose = (0.0, 0.0, math.pi / 2)
+    ego = EgoState(Pose2D(*pose), 0.0, 0.0)
+    still = TrackSet(np.array([0]), np.array([[0.0, 0.6]]), np.zeros((1, 2)), np.array([0.2]))
+    obs = np.zeros(pol.observation_size, dtype=np.float32)
+    for _ in range(3):
+        pol.act_on(obs, _wall_scan(pose, 0.4, (-0.15, 0.15)), still, ego, np.array([0.0, 2.0]))
+    assert pol.route.grid is not None and not pol.route.grid.any()
+    for _ in range(3):  # the same returns with no track on them: remembered, and the way is blocked
+        pol.act_on(obs, _wall_scan(pose, 0.4, (-0.15, 0.15)), TrackSet.empty(), ego, np.array([0.0, 2.0]))
+    assert pol.route.grid.any() and pol.route.detours > 0
 
 
 def test_route_has_a_record_and_a_spec_only_when_on() -> None:
@@ -113,7 +151,7 @@ def test_bad_readings_are_neither_free_nor_occupied() -> None:
     route = ScanRoute(0.105)
     pose = (0.0, 0.0, math.pi / 2)
     goal = np.array([0.0, 2.0])
-    route.update(_wall_scan(pose, 0.4, (-0.3, 0.3)), pose, TrackSet.empty())
+    _look(route, _wall_scan(pose, 0.4, (-0.3, 0.3)), pose)
     bad = np.full(360, np.nan)
     bad[::3], bad[1::3] = 0.0, -np.inf
     for _ in range(5):  # garbage clears nothing: what was seen stays

@@ -9,10 +9,12 @@ seen), with the learned policy as the local controller that still drives, among 
 shown.
 
 - **Memory.** An occupancy grid of ``CELL_M`` cells over a square of ``2 * HALF_M`` around the first pose,
-  in the odometry frame, fed only by the scan: each static return (one that does not belong to a moving
-  track) raises its cell by ``HIT``, each cell a beam passes through lowers it by ``MISS`` (0 to
-  ``CAP``); a cell at ``OCCUPIED`` or more is taken as seen to be occupied. A person who stood still and
-  walks off is cleared by the beams that pass where they stood.
+  in the odometry frame, fed only by the scan: each return that does not belong to a disc track (moving
+  or still: people, and whatever else the perception takes for a disc, are the policy's) raises its cell
+  by ``HIT``, each cell a beam passes through lowers it by ``MISS`` (0 to ``CAP``); a cell at
+  ``OCCUPIED`` or more, the returns of three scans net of the beams through it, is taken as seen to be
+  occupied. What only passed through a cell (a walker the tracker missed) seldom marks it, and what stood
+  there and has gone is cleared by the beams that pass where it stood.
 - **When.** The straight segment from the robot to the goal passes within ``robot radius + CLEAR_M`` of
   a cell seen occupied. Otherwise the policy sees its true goal, so in open rooms nothing changes.
 - **Where.** The shortest 8-connected path on the grid from the robot to the goal, over a box around the
@@ -39,30 +41,30 @@ from risknav.types import FloatArray, Scan, TrackSet
 
 CELL_M = 0.1  # grid cell
 HALF_M = 32.0  # the grid spans this much on each side of the first pose
-HIT, MISS, CAP, OCCUPIED = 3, 1, 9, 3  # occupancy counts: a return raises, a beam through lowers
+HIT, MISS, CAP, OCCUPIED = 1, 1, 9, 3  # occupancy counts: a return raises, a beam through lowers
 CLEAR_M = 0.05  # the straight way is free if it keeps this much beyond the robot's radius off what is seen
 INFLATE_M = 0.1  # cells within the robot's radius plus this of an occupied one cost more
 NEAR_COST = 20.0
 CARROT_M = 1.0  # how far along the way round the goal shown lies
 MARGIN_M = 3.0  # the planning box: robot, goal and what is known between, plus this much around
-MOVING_MARGIN_M = 0.05  # a return within a moving track's radius plus this belongs to the track
+TRACK_MARGIN_M = 0.05  # a return within a track's radius plus this belongs to the track
 
 
-def static_returns(scan: Scan, pose: tuple[float, float, float], moving: TrackSet) -> FloatArray:
-    """World-frame returns of ``scan`` (taken at ``pose``) that do not belong to a moving track: those
-    the route remembers and the safety filter holds still."""
+def static_returns(scan: Scan, pose: tuple[float, float, float], tracks: TrackSet) -> FloatArray:
+    """World-frame returns of ``scan`` (taken at ``pose``) that do not belong to one of ``tracks``: with
+    the moving tracks, those the safety filter holds still; with every track, those the route remembers."""
     r = np.asarray(scan.ranges_m, dtype=np.float64)
     ok = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
     if not ok.any():
         return np.zeros((0, 2))
     ang = scan.angles_rad()[ok] + pose[2]
     pts = np.stack([pose[0] + r[ok] * np.cos(ang), pose[1] + r[ok] * np.sin(ang)], axis=-1)
-    if len(moving):
+    if len(tracks):
         d = np.hypot(
-            pts[:, None, 0] - moving.positions_world[None, :, 0],
-            pts[:, None, 1] - moving.positions_world[None, :, 1],
+            pts[:, None, 0] - tracks.positions_world[None, :, 0],
+            pts[:, None, 1] - tracks.positions_world[None, :, 1],
         )
-        pts = pts[~(d <= moving.radii_m[None, :] + MOVING_MARGIN_M).any(axis=1)]
+        pts = pts[~(d <= tracks.radii_m[None, :] + TRACK_MARGIN_M).any(axis=1)]
     return pts
 
 
@@ -90,8 +92,9 @@ class ScanRoute:
         inside: NDArray[np.bool_] = np.asarray(((ij >= 0) & (ij < self.cells)).all(axis=1))
         return ij, inside
 
-    def update(self, scan: Scan | None, pose: tuple[float, float, float], moving: TrackSet) -> None:
-        """Fold one scan, taken at ``pose``, into the memory (returns on moving tracks left out)."""
+    def update(self, scan: Scan | None, pose: tuple[float, float, float], tracks: TrackSet) -> None:
+        """Fold one scan, taken at ``pose``, into the memory (returns on ``tracks``, the perception's
+        discs, left out)."""
         if self.grid is None:
             self.grid = np.zeros((self.cells, self.cells), dtype=np.int8)
             self.origin = np.array(pose[:2], dtype=np.float64)
@@ -114,7 +117,7 @@ class ScanRoute:
             flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
             grid.flat[flat] = np.maximum(grid.flat[flat] - MISS, 0)
         if valid.any():
-            ij, inside = self._index(static_returns(scan, pose, moving))
+            ij, inside = self._index(static_returns(scan, pose, tracks))
             if inside.any():
                 flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
                 grid.flat[flat] = np.minimum(grid.flat[flat] + HIT, CAP)

@@ -413,7 +413,7 @@ class ShieldedPolicy:
         bearing) for the goal the route shows, when it shows another."""
         assert self.route is not None
         pose = (ego.pose.x, ego.pose.y, ego.pose.theta)
-        self.route.update(scan, pose, _moving(tracks, self.config.moving_mps))
+        self.route.update(scan, pose, tracks)  # every disc track's returns left out, still or moving
         shown = self.route.goal_for(pose, np.asarray(goal, dtype=np.float64))
         if np.array_equal(shown, goal):
             return obs
