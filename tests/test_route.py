@@ -72,6 +72,26 @@ def test_beams_through_where_something_stood_clear_it() -> None:
     assert np.array_equal(route.goal_for(pose, goal), goal)
 
 
+def test_a_plan_reused_from_the_last_step_is_the_plan_made_afresh() -> None:
+    """While the robot stays in its cell and nothing seen changes, the last way round is reused; what it
+    shows is what planning again would show, and a change to what is seen plans again."""
+    wall = _wall_scan((0.0, 0.0, math.pi / 2), 0.4, (-5.0, 5.0))
+    goal = np.array([0.3, 2.0])
+    first, second = (0.02, 0.01, math.pi / 2), (0.04, 0.03, math.pi / 2)  # the same 0.1 m cell
+    reused, fresh = ScanRoute(0.105), ScanRoute(0.105)
+    for route in (reused, fresh):
+        _look(route, wall, (0.0, 0.0, math.pi / 2))
+    reused.goal_for(first, goal)
+    assert reused._last is not None
+    kept = reused._last[2]
+    assert np.array_equal(reused.goal_for(second, goal), fresh.goal_for(second, goal))
+    assert reused._last[2] is kept  # reused, not planned again
+    _look(reused, _wall_scan((0.0, 0.0, math.pi / 2), 0.4, (0.0, 5.0)), (0.0, 0.0, math.pi / 2))
+    _look(fresh, _wall_scan((0.0, 0.0, math.pi / 2), 0.4, (0.0, 5.0)), (0.0, 0.0, math.pi / 2))
+    assert np.array_equal(reused.goal_for(second, goal), fresh.goal_for(second, goal))
+    assert reused._last[2] is not kept
+
+
 def test_what_one_scan_showed_is_not_yet_in_the_way() -> None:
     """A return or two (a walker the tracker missed, going past) marks nothing; the third scan does."""
     route = ScanRoute(0.105)

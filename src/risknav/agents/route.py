@@ -24,7 +24,8 @@ shown.
   is shown.
 
 It sees what the policy's observation is built from and the odometry, nothing more: no map is given. The
-constants are fixed here, from the robot's size and the laser's range, not tuned on any scenario.
+constants are fixed here, from the robot's size and the laser's range, not tuned on any scenario; only
+``HIT`` was chosen, 1 against 3, on the validation rooms (docs/design.md, "A memory without ghosts").
 """
 
 from __future__ import annotations
@@ -78,9 +79,12 @@ class ScanRoute:
         self.origin = np.zeros(2)
         self.detours = 0  # control steps on which a nearer goal was shown
         self.plans = 0
+        # the last plan: its box, cells and path, reused while none of them has changed (the same path)
+        self._last: tuple[tuple[int, ...], bytes, NDArray[np.intp] | None] | None = None
 
     def reset(self) -> None:
         self.grid = None
+        self._last = None
 
     # ------------------------------------------------------------------------------------------- memory
     def _ij(self, points: FloatArray) -> NDArray[np.intp]:
@@ -136,8 +140,7 @@ class ScanRoute:
         if not self._blocked(here, there, i0, j0, occupied):
             return there
         self.plans += 1
-        near = distance_transform_edt(~occupied) * CELL_M  # from each cell to the nearest occupied one (m)
-        carrot = self._carrot(here, there, i0, j0, occupied, near)
+        carrot = self._carrot(here, there, i0, j0, occupied)
         if carrot is None:
             return there
         self.detours += 1
@@ -197,10 +200,35 @@ class ScanRoute:
         i0: int,
         j0: int,
         occupied: NDArray[np.bool_],
-        near: FloatArray,
     ) -> FloatArray | None:
         """The point ``CARROT_M`` along the shortest way round, or None when there is none."""
+        w = occupied.shape[1]
+        start = self._cell(here, i0, j0, occupied.shape)
+        end = self._cell(there, i0, j0, occupied.shape)
+        key = (i0, j0, *occupied.shape, *start, *end)
+        seen = occupied.tobytes()
+        if self._last is not None and self._last[0] == key and self._last[1] == seen:
+            cells = self._last[2]  # same box, same cells seen, same start and end: the same path
+        else:
+            cells = self._path(occupied, start, end)
+            self._last = (key, seen, cells)
+        if cells is None:
+            return None
+        points = self._points(cells // w, cells % w, i0, j0)
+        points[-1] = there
+        points[0] = here
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        if along[-1] <= CARROT_M:
+            return there
+        k = int(np.searchsorted(along, CARROT_M))
+        return points[k]  # type: ignore[no-any-return]
+
+    def _path(
+        self, occupied: NDArray[np.bool_], start: tuple[int, int], end: tuple[int, int]
+    ) -> NDArray[np.intp] | None:
+        """The box's cells (flat indices) of the shortest way from ``start`` to ``end``, or None."""
         h, w = occupied.shape
+        near = distance_transform_edt(~occupied) * CELL_M  # from each cell to the nearest occupied one (m)
         cost = np.where(near < self.robot_radius_m + INFLATE_M, NEAR_COST, 1.0)
         idx = np.arange(h * w).reshape(h, w)
         rows, cols, vals = [], [], []
@@ -220,8 +248,6 @@ class ScanRoute:
         graph = coo_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w)
         ).tocsr()
-        start = self._cell(here, i0, j0, occupied.shape)
-        end = self._cell(there, i0, j0, occupied.shape)
         s, e = int(idx[start]), int(idx[end])
         dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
         if not np.isfinite(dist[e]):
@@ -230,12 +256,4 @@ class ScanRoute:
         while path[-1] != s:
             path.append(int(pred[path[-1]]))
         path.reverse()  # robot -> goal, cell indices
-        cells = np.array(path, dtype=np.intp)
-        points = self._points(cells // w, cells % w, i0, j0)
-        points[-1] = there
-        points[0] = here
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-        if along[-1] <= CARROT_M:
-            return there
-        k = int(np.searchsorted(along, CARROT_M))
-        return points[k]  # type: ignore[no-any-return]
+        return np.array(path, dtype=np.intp)
