@@ -33,9 +33,9 @@ def _wall_scan(pose: tuple[float, float, float], wall_y: float, x_range: tuple[f
 def _look(
     route: ScanRoute, scan: Scan, pose: tuple[float, float, float], tracks: TrackSet | None = None
 ) -> None:
-    """The same scan as often as it takes to mark a cell (three times)."""
+    """Three scans alike, as many as it takes to mark a cell."""
     for _ in range(OCCUPIED // HIT):
-        route.update(scan, pose, TrackSet.empty() if tracks is None else tracks)
+        route.update(replace(scan), pose, TrackSet.empty() if tracks is None else tracks)
 
 
 def test_nothing_seen_in_the_way_shows_the_true_goal() -> None:
@@ -101,6 +101,19 @@ def test_what_one_scan_showed_is_not_yet_in_the_way() -> None:
         route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
     assert np.array_equal(route.goal_for(pose, goal), goal)
     route.update(_wall_scan(pose, 0.4, (-5.0, 5.0)), pose, TrackSet.empty())
+    assert not np.array_equal(route.goal_for(pose, goal), goal)
+
+
+def test_a_scan_passed_again_is_not_another_look() -> None:
+    """The node's control ticks can outpace the laser and pass the same scan again: it counts once."""
+    route = ScanRoute(0.105)
+    pose = (0.0, 0.0, math.pi / 2)
+    goal = np.array([0.0, 2.0])
+    scan = _wall_scan(pose, 0.4, (-5.0, 5.0))
+    for _ in range(2 * OCCUPIED):
+        route.update(scan, pose, TrackSet.empty())
+    assert np.array_equal(route.goal_for(pose, goal), goal)
+    _look(route, scan, pose)  # three scans that show the same: now it is in the way
     assert not np.array_equal(route.goal_for(pose, goal), goal)
 
 

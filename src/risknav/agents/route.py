@@ -82,9 +82,12 @@ class ScanRoute:
         # the last plan: its box, cells and path, reused while none of them has changed (the same path)
         self._last: tuple[tuple[int, ...], bytes, NDArray[np.intp] | None] | None = None
 
+        self._folded: Scan | None = None  # the last scan folded in
+
     def reset(self) -> None:
         self.grid = None
         self._last = None
+        self._folded = None
 
     # ------------------------------------------------------------------------------------------- memory
     def _ij(self, points: FloatArray) -> NDArray[np.intp]:
@@ -98,12 +101,14 @@ class ScanRoute:
 
     def update(self, scan: Scan | None, pose: tuple[float, float, float], tracks: TrackSet) -> None:
         """Fold one scan, taken at ``pose``, into the memory (returns on ``tracks``, the perception's
-        discs, left out)."""
+        discs, left out). A scan is folded in once: the ROS node's control ticks can outpace the laser
+        (5 Hz on a TurtleBot3) and pass the same scan again, which is not another look."""
         if self.grid is None:
             self.grid = np.zeros((self.cells, self.cells), dtype=np.int8)
             self.origin = np.array(pose[:2], dtype=np.float64)
-        if scan is None:
+        if scan is None or scan is self._folded:
             return
+        self._folded = scan
         r = np.asarray(scan.ranges_m, dtype=np.float64)
         valid = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
         none = r > scan.range_max_m  # no return (inf): free out to the range; nan, 0 or -inf: nothing known
