@@ -81,8 +81,7 @@ class ScanRoute:
         self.plans = 0
         # the last plan: its box, cells and path, reused while none of them has changed (the same path)
         self._last: tuple[tuple[int, ...], bytes, NDArray[np.intp] | None] | None = None
-
-        self._folded: Scan | None = None  # the last scan folded in
+        self._folded: Scan | None = None  # the last scan object folded in
 
     def reset(self) -> None:
         self.grid = None
@@ -102,7 +101,7 @@ class ScanRoute:
     def update(self, scan: Scan | None, pose: tuple[float, float, float], tracks: TrackSet) -> None:
         """Fold one scan, taken at ``pose``, into the memory (returns on ``tracks``, the perception's
         discs, left out). A scan is folded in once: the ROS node's control ticks can outpace the laser
-        (5 Hz on a TurtleBot3) and pass the same scan again, which is not another look."""
+        (5 Hz on a TurtleBot3) and pass the same ``Scan`` object again, which is not another look."""
         if self.grid is None:
             self.grid = np.zeros((self.cells, self.cells), dtype=np.int8)
             self.origin = np.array(pose[:2], dtype=np.float64)
