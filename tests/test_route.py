@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from risknav.agents.policy import load_policy
-from risknav.agents.route import CARROT_M, HIT, OCCUPIED, ScanRoute
+from risknav.agents.route import CAP, CARROT_M, CELL_M, HIT, MISS, OCCUPIED, ScanRoute, static_returns
 from risknav.agents.shield import ShieldConfig, ShieldedPolicy
 from risknav.config import ConfigError
 from risknav.evaluation.rollout import make_env, run_episode
@@ -178,6 +178,40 @@ def test_the_route_takes_the_policy_round_a_wall_it_cannot_see_past() -> None:
     assert routed.route.detours > 0  # type: ignore[attr-defined]
     again = run_episode(env, routed, 1_000_000)
     assert (again.outcome, again.steps) == (first.outcome, first.steps)
+
+
+def test_each_cell_a_beam_passes_through_is_lowered_once() -> None:
+    """The compiled pass against its definition: the points CELL_M apart along each beam, well short of
+    its return (or out to the range where there is none), lower their cells by MISS, once a scan."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        route = ScanRoute(0.105)
+        route.update(None, (0.0, 0.0, 0.0), TrackSet.empty())  # the grid, its origin at the first pose
+        assert route.grid is not None
+        route.grid[:] = 5
+        pose = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3, 3)))
+        ranges = rng.uniform(0.1, 0.7, 360)
+        ranges[rng.random(360) < 0.2] = np.inf
+        scan = Scan(ranges)
+        route.update(scan, pose, TrackSet.empty())
+        reach = np.where(np.isfinite(ranges) & (ranges <= scan.range_max_m), ranges, scan.range_max_m)
+        ang = scan.angles_rad() + pose[2]
+        steps = np.arange(0.5 * CELL_M, scan.range_max_m, CELL_M)
+        passed = steps[None, :] < reach[:, None] - CELL_M
+        pts = np.stack(
+            [
+                (pose[0] + np.cos(ang)[:, None] * steps)[passed],
+                (pose[1] + np.sin(ang)[:, None] * steps)[passed],
+            ],
+            axis=-1,
+        )
+        lowered = np.zeros(route.grid.shape, dtype=bool)
+        lowered[tuple(route._ij(pts).T)] = True
+        returns = route._ij(static_returns(scan, pose, TrackSet.empty()))
+        hit = np.zeros(route.grid.shape, dtype=bool)
+        hit[tuple(returns.T)] = True
+        expect = np.where(lowered, 5 - MISS, 5) + np.where(hit, HIT, 0)
+        assert np.array_equal(route.grid, np.minimum(expect, CAP))
 
 
 def test_bad_readings_are_neither_free_nor_occupied() -> None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
@@ -69,6 +70,39 @@ def static_returns(scan: Scan, pose: tuple[float, float, float], tracks: TrackSe
     return pts
 
 
+@numba.njit(cache=True)
+def _lower_passed(
+    grid: NDArray[np.int8],
+    stamp: NDArray[np.int64],
+    tag: int,
+    x0: float,
+    y0: float,
+    ux: FloatArray,
+    uy: FloatArray,
+    reach: FloatArray,
+    steps: FloatArray,
+    origin_x: float,
+    origin_y: float,
+    half: int,
+    cells: int,
+) -> None:  # pragma: no cover - compiled
+    """Lower by ``MISS`` (to 0) each cell of the flat ``grid`` that a beam passes through well short of its
+    return, once per scan however many beams pass (``stamp`` marks the cells done for ``tag``): the points
+    ``CELL_M`` apart along each beam, the same arithmetic as the cell of any world point."""
+    for b in range(ux.shape[0]):
+        limit = reach[b] - CELL_M
+        for k in range(steps.shape[0]):
+            if not steps[k] < limit:
+                break
+            i = int(math.floor((x0 + ux[b] * steps[k] - origin_x) / CELL_M)) + half
+            j = int(math.floor((y0 + uy[b] * steps[k] - origin_y) / CELL_M)) + half
+            if 0 <= i < cells and 0 <= j < cells:
+                f = i * cells + j
+                if stamp[f] != tag:
+                    stamp[f] = tag
+                    grid[f] = max(grid[f] - MISS, 0)
+
+
 class ScanRoute:
     """The memory and the way round (module docstring); :meth:`reset` at each new episode."""
 
@@ -82,6 +116,8 @@ class ScanRoute:
         # the last plan: its box, cells and path, reused while none of them has changed (the same path)
         self._last: tuple[tuple[int, ...], bytes, NDArray[np.intp] | None] | None = None
         self._folded: Scan | None = None  # the last scan object folded in
+        self._stamp = np.zeros(0, dtype=np.int64)  # per cell, the last scan whose beams lowered it
+        self._tag = 0  # scans folded in
 
     def reset(self) -> None:
         self.grid = None
@@ -105,25 +141,33 @@ class ScanRoute:
         if self.grid is None:
             self.grid = np.zeros((self.cells, self.cells), dtype=np.int8)
             self.origin = np.array(pose[:2], dtype=np.float64)
+            self._stamp = np.zeros(self.cells * self.cells, dtype=np.int64)
+            self._tag = 0
         if scan is None or scan is self._folded:
             return
         self._folded = scan
+        self._tag += 1
         r = np.asarray(scan.ranges_m, dtype=np.float64)
         valid = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
         none = r > scan.range_max_m  # no return (inf): free out to the range; nan, 0 or -inf: nothing known
         reach = np.where(valid, r, np.where(none, scan.range_max_m, 0.0))
         ang = scan.angles_rad() + pose[2]
-        ux, uy = np.cos(ang), np.sin(ang)
-        steps = np.arange(0.5 * CELL_M, scan.range_max_m, CELL_M)
-        passed = steps[None, :] < (reach[:, None] - CELL_M)  # well short of the return
-        px = pose[0] + ux[:, None] * steps[None, :]
-        py = pose[1] + uy[:, None] * steps[None, :]
-        free = np.stack([px[passed], py[passed]], axis=-1)
         grid = self.grid
-        ij, inside = self._index(free)
-        if inside.any():
-            flat = np.unique(np.ravel_multi_index(ij[inside].T, grid.shape))
-            grid.flat[flat] = np.maximum(grid.flat[flat] - MISS, 0)
+        _lower_passed(
+            grid.reshape(-1),
+            self._stamp,
+            self._tag,
+            float(pose[0]),
+            float(pose[1]),
+            np.cos(ang),
+            np.sin(ang),
+            reach,
+            np.arange(0.5 * CELL_M, scan.range_max_m, CELL_M),
+            float(self.origin[0]),
+            float(self.origin[1]),
+            self.cells // 2,
+            self.cells,
+        )
         if valid.any():
             ij, inside = self._index(static_returns(scan, pose, tracks))
             if inside.any():
