@@ -59,6 +59,7 @@ from numpy.typing import NDArray
 from risknav.agents.policy import ObservationSpec, Policy, bind_policy
 from risknav.agents.route import ScanRoute, static_returns
 from risknav.config import ConfigError, ObservationConfig, RobotConfig
+from risknav.env.observation import goal_features
 from risknav.types import EgoState, FloatArray, Scan, TrackSet
 
 if TYPE_CHECKING:
@@ -417,14 +418,11 @@ class ShieldedPolicy:
         shown = self.route.goal_for(pose, np.asarray(goal, dtype=np.float64))
         if np.array_equal(shown, goal):
             return obs
-        dx, dy = shown[0] - pose[0], shown[1] - pose[1]
-        c, sn = math.cos(pose[2]), math.sin(pose[2])
-        bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
         slot = self.observation.scan_sectors  # o_l fills the first scan_sectors entries, then o_g
         out = np.array(obs, dtype=np.float32)
-        out[slot] = min(1.0, math.hypot(dx, dy) / ObservationConfig().goal_distance_scale_m)
-        out[slot + 1] = math.sin(bearing)
-        out[slot + 2] = math.cos(bearing)
+        out[slot : slot + 3] = goal_features(
+            *pose, float(shown[0]), float(shown[1]), ObservationConfig().goal_distance_scale_m
+        )
         return out
 
 

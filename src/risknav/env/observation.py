@@ -254,6 +254,20 @@ class ObservationBuilder:
 
 
 @numba.njit(cache=True)
+def goal_features(
+    x: float, y: float, theta: float, goal_x: float, goal_y: float, scale: float
+) -> tuple[float, float, float]:
+    """``o_g`` for the robot at ``(x, y, theta)`` and a goal at ``(goal_x, goal_y)``: the distance over
+    ``scale`` (clipped at 1), the sine and cosine of the goal's bearing in the robot's frame."""
+    dx = goal_x - x
+    dy = goal_y - y
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
+    return min(1.0, math.hypot(dx, dy) / scale), math.sin(bearing), math.cos(bearing)
+
+
+@numba.njit(cache=True)
 def _features_kernel(
     buf: FloatArray,
     out: NDArray[np.float32],
@@ -287,14 +301,7 @@ def _features_kernel(
     slots' track indices into ``idx_out``. Returns the number of filled slots."""
     buf[:] = 0.0
     _scan_into(buf, ranges, l_min, l_max, sectors)
-    dx = goal_x - x
-    dy = goal_y - y
-    c = math.cos(theta)
-    sn = math.sin(theta)
-    bearing = math.atan2(-sn * dx + c * dy, c * dx + sn * dy)
-    buf[sectors] = min(1.0, math.hypot(dx, dy) / scales[0])
-    buf[sectors + 1] = math.sin(bearing)
-    buf[sectors + 2] = math.cos(bearing)
+    buf[sectors], buf[sectors + 1], buf[sectors + 2] = goal_features(x, y, theta, goal_x, goal_y, scales[0])
     buf[sectors + 3] = min(1.0, max(0.0, v / scales[1]))
     buf[sectors + 4] = min(1.0, max(-1.0, w / scales[2]))
     vx = v * math.cos(theta)
