@@ -198,6 +198,38 @@ def test_pool_scores_only_the_groups_a_kept_row_lacks(tmp_path: Path, monkeypatc
     assert len(calls) == 4
 
 
+def test_rows_scored_under_another_revision_of_the_route_memory_are_stale(
+    tmp_path: Path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    import risknav.evaluation.select as select_mod
+    from risknav.agents.route import REVISION
+    from risknav.agents.shield import ShieldConfig
+
+    calls: list[str] = []
+
+    def fake(path: Path, plan: list, workers: int, shield: object = False) -> dict:  # type: ignore[type-arg]
+        calls.append(path.parent.name)
+        return _scored(path.name, 0.5, plan)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    _run_with_selected(tmp_path / "a", 1.0, "a")
+    out = tmp_path / "pool"
+    routed = ShieldConfig(route=True)
+    summary = select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train",), 1, 1, shield=routed)
+    assert summary["route_revision"] == REVISION and calls == ["a"]
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train",), 1, 1, shield=routed)
+    assert calls == ["a"]  # the same memory: kept
+    old = json.loads((out / "selection.json").read_text())
+    del old["route_revision"]  # a file from before the revision was recorded: the first memory's rows
+    (out / "selection.json").write_text(json.dumps(old))
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("train",), 1, 1, shield=routed)
+    assert calls == ["a", "a"]
+    plain = select_mod.select_pool(
+        [str(tmp_path / "a")], tmp_path / "plain", 1, 1, ("train",), 1, 1, shield=True
+    )
+    assert "route_revision" not in plain  # no route, nothing to record
+
+
 def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     import risknav.evaluation.select as select_mod
 

@@ -50,6 +50,9 @@ NEAR_COST = 20.0
 CARROT_M = 1.0  # how far along the way round the goal shown lies
 MARGIN_M = 3.0  # the planning box: robot, goal and what is known between, plus this much around
 TRACK_MARGIN_M = 0.05  # a return within a track's radius plus this belongs to the track
+# what the memory keeps: 1, returns off moving tracks, one marking its cell; 2, off every track, three scans
+# to mark (docs/design.md, "A memory without ghosts"); validation rows cached under another are stale
+REVISION = 2
 
 
 def static_returns(scan: Scan, pose: tuple[float, float, float], tracks: TrackSet) -> FloatArray:

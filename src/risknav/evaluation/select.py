@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from risknav.agents.policy import load_policy
+from risknav.agents.route import REVISION as ROUTE_REVISION
 from risknav.agents.shield import ShieldConfig, ShieldedPolicy
 from risknav.agents.td3 import (
     GOAL_HORIZON_KEY,
@@ -236,6 +237,8 @@ def _rank_on_set(
     rescoring. The file is rewritten after each newly scored candidate (``"complete": false`` until the
     end), so a pool stopped half-way resumes with what it had scored."""
     validation = sorted({s.name for _, s, _ in plan})
+    config = _shield_config(shield)
+    route = ROUTE_REVISION if config is not None and config.route else None  # the memory's rules
     done: dict[tuple[str, str], dict[str, Any]] = {}
     previous = out_dir / "selection.json"
     if previous.is_file():
@@ -245,7 +248,8 @@ def _rank_on_set(
             old.get("episodes_per_room"),
             old.get("shield"),
             old.get("dynamics", 1),
-        ) == (episodes, room_episodes, _shield_record(shield), DYNAMICS_REVISION):
+            old.get("route_revision", None if route is None else 1),  # rows from before the revision: 1
+        ) == (episodes, room_episodes, _shield_record(shield), DYNAMICS_REVISION, route):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     head = {
         "episodes_per_scenario": episodes,
@@ -254,6 +258,7 @@ def _rank_on_set(
         "validation": validation,
         "shield": _shield_record(shield),
         "dynamics": DYNAMICS_REVISION,
+        **({} if route is None else {"route_revision": route}),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
