@@ -238,6 +238,7 @@ def _rank_on_set(
     end), so a pool stopped half-way resumes with what it had scored."""
     validation = sorted({s.name for _, s, _ in plan})
     config = _shield_config(shield)
+    record = None if config is None else config.record()
     route = ROUTE_REVISION if config is not None and config.route else None  # the memory's rules
     done: dict[tuple[str, str], dict[str, Any]] = {}
     previous = out_dir / "selection.json"
@@ -249,14 +250,14 @@ def _rank_on_set(
             old.get("shield"),
             old.get("dynamics", 1),
             old.get("route_revision", None if route is None else 1),  # rows from before the revision: 1
-        ) == (episodes, room_episodes, _shield_record(shield), DYNAMICS_REVISION, route):
+        ) == (episodes, room_episodes, record, DYNAMICS_REVISION, route):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     head = {
         "episodes_per_scenario": episodes,
         "episodes_per_room": room_episodes,
         "validation_seed": VALIDATION_SEED,
         "validation": validation,
-        "shield": _shield_record(shield),
+        "shield": record,
         "dynamics": DYNAMICS_REVISION,
         **({} if route is None else {"route_revision": route}),
     }
