@@ -485,7 +485,7 @@ def test_the_outside_scenes_load_and_are_no_registered_or_validation_scenario() 
     from risknav.env import CrowdNavEnv
     from risknav.sim.generator import TRAINING_REPLAYS
 
-    assert len(OUTSIDE) == 13
+    assert len(OUTSIDE) == 15
     registered = set(registered_names())
     for path in OUTSIDE:
         scen = load_scenario_file(path)
