@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,6 @@ from risknav.config import ConfigError
 from risknav.evaluation.rollout import make_env, run_episode
 from risknav.sim.scenarios import get_scenario
 from risknav.types import EgoState, Pose2D, Scan, TrackSet
-
-OUTSIDE = Path(__file__).resolve().parents[1] / "benchmarks" / "scenarios" / "outside"
 
 
 def _wall_scan(pose: tuple[float, float, float], wall_y: float, x_range: tuple[float, float]) -> Scan:
@@ -230,87 +227,3 @@ def test_bad_readings_are_neither_free_nor_occupied() -> None:
     fresh = ScanRoute(0.105)
     fresh.update(Scan(bad), pose, TrackSet.empty())  # ... and marks nothing
     assert fresh.grid is not None and not fresh.grid.any()
-
-
-def _segments_scan(
-    pose: tuple[float, float, float], segments: list[tuple[float, float, float, float]]
-) -> Scan:
-    """The 0.6 m scan at ``pose`` of wall ``segments`` (x0, y0, x1, y1), the nearest return per beam."""
-    ang = pose[2] + np.arange(360) * 2.0 * math.pi / 360
-    d = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-    ranges = np.full(360, np.inf)
-    for x0, y0, x1, y1 in segments:
-        e = np.array([x1 - x0, y1 - y0])
-        w = np.array([x0 - pose[0], y0 - pose[1]])
-        den = d[:, 0] * (-e[1]) - d[:, 1] * (-e[0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[0] * (-e[1]) - w[1] * (-e[0])) / den
-            u = (d[:, 0] * w[1] - d[:, 1] * w[0]) / den
-        hit = np.isfinite(t) & (t > 0) & (t <= 0.6) & (u >= 0) & (u <= 1)
-        ranges[hit] = np.minimum(ranges[hit], t[hit])
-    return Scan(ranges)
-
-
-# a dead end: walls left, right and ahead of a robot at the origin facing +y, its goal beyond the end
-_POCKET = [(-0.35, -2.0, -0.35, 0.4), (0.35, -2.0, 0.35, 0.4), (-0.35, 0.4, 0.35, 0.4)]
-
-
-def test_a_way_round_behind_is_turned_to_on_the_spot_first() -> None:
-    route = ScanRoute(0.105)
-    goal = np.array([0.0, 3.0])
-    pose = (0.0, 0.0, math.pi / 2)
-    for y in (-1.5, -1.0, -0.5, 0.0):  # driven in: the pocket's walls seen all along
-        _look(route, _segments_scan((0.0, y, math.pi / 2), _POCKET), (0.0, y, math.pi / 2))
-    shown = route.goal_for(pose, goal)
-    assert shown[1] < 0.0  # the way round is back out of the pocket
-    assert route.turn != 0 and route.turned == 1
-    side = route.turn
-    # turning, the bearing passes +-pi and flips its sign: the side is held
-    for heading in (math.pi / 2 + side * 0.2, math.pi / 2 + side * 0.4):
-        turned = (0.0, 0.0, heading)
-        route.goal_for(turned, goal)
-        assert route.turn == side
-    # no longer behind, and on the other side of the heading: the policy's to follow
-    route.goal_for((0.0, 0.0, math.atan2(shown[1], shown[0]) + side * 1.2), goal)
-    assert route.turn == 0
-    route.goal_for(pose, goal)
-    assert route.turn == side
-    # within AHEAD_RAD of the way round: the policy drives again
-    facing = (0.0, 0.0, math.atan2(shown[1], shown[0]))
-    route.goal_for(facing, goal)
-    assert route.turn == 0
-    # the true goal behind is the policy's to turn to: nothing stands between
-    free = ScanRoute(0.105)
-    free.update(Scan(np.full(360, np.inf)), pose, TrackSet.empty())
-    assert np.array_equal(free.goal_for(pose, np.array([0.0, -3.0])), [0.0, -3.0]) and free.turn == 0
-    route.reset()
-    assert route.turn == 0
-
-
-def test_while_it_turns_the_command_is_a_turn_on_the_spot() -> None:
-    pol = load_policy("shield?route=1:pretrained:crowd-v16-seed1")
-    assert isinstance(pol, ShieldedPolicy) and pol.route is not None
-    obs = np.zeros(pol.observation_size, dtype=np.float32)
-    for y in (-1.5, -1.0, -0.5, 0.0):  # driven into the pocket, facing its end
-        pose = (0.0, y, math.pi / 2)
-        for _ in range(OCCUPIED // HIT):
-            scan = _segments_scan(pose, _POCKET)
-            ego = EgoState(Pose2D(*pose), 0.0, 0.0)
-            action = pol.act_on(obs, scan, TrackSet.empty(), ego, np.array([0.0, 3.0]))
-    assert pol.route.turn != 0
-    assert action[0] == pytest.approx(-1.0) and action[1] == pytest.approx(float(pol.route.turn))
-
-
-def test_the_route_turns_the_policy_back_from_a_dead_end() -> None:
-    """The office scene's seed 1,000,001 (``benchmarks/scenarios/outside/office-doors.toml``): the robot
-    finds the far end of the second wall closed and the way round lies behind it. Shown that goal, the
-    actor crept on forward and timed out (docs/design.md, "Turning round"); turned to it first, it gets
-    through the door; the same seed gives the same episode."""
-    pol = load_policy("pretrained:crowd")
-    assert isinstance(pol, ShieldedPolicy) and pol.route is not None
-    env = make_env(pol, str(OUTSIDE / "office-doors.toml"))
-    first = run_episode(env, pol, 1_000_001)
-    assert first.outcome == "success"
-    assert pol.route.turned > 0
-    again = run_episode(env, pol, 1_000_001)
-    assert (again.outcome, again.steps) == (first.outcome, first.steps)

@@ -17,11 +17,6 @@ shown.
   there and has gone is cleared by the beams that pass where it stood.
 - **When.** The straight segment from the robot to the goal passes within ``robot radius + CLEAR_M`` of
   a cell seen occupied. Otherwise the policy sees its true goal, so in open rooms nothing changes.
-- **Turning first.** When the way round it shows lies more than ``BEHIND_RAD`` off the robot's heading (the
-  way back from a dead end), the robot is turned on the spot towards it, to the side it first lay on,
-  until it lies within ``AHEAD_RAD`` (or, on the other side, no longer behind): the learned policy, shown
-  a goal behind it, drives on forward and dithers as the bearing flips between +-pi (docs/design.md,
-  "Turning round").
 - **Where.** The shortest 8-connected path on the grid from the robot to the goal, over a box around the
   two and what is known between them: occupied cells are impassable, cells within ``robot radius +
   INFLATE_M`` of one cost ``NEAR_COST`` times more, unknown and free cells cost their length. The goal
@@ -55,12 +50,9 @@ NEAR_COST = 20.0
 CARROT_M = 1.0  # how far along the way round the goal shown lies
 MARGIN_M = 3.0  # the planning box: robot, goal and what is known between, plus this much around
 TRACK_MARGIN_M = 0.05  # a return within a track's radius plus this belongs to the track
-BEHIND_RAD = 2.6  # a way round further off the heading than this is turned to on the spot first ...
-AHEAD_RAD = 0.8  # ... until it lies within this of the heading (or in front of it on the other side)
-# what the route does: 1, memory of returns off moving tracks, one marking its cell; 2, off every track,
-# three scans to mark (docs/design.md, "A memory without ghosts"); 3, turning first to a way round behind
-# ("Turning round"); validation rows cached under another are stale
-REVISION = 3
+# what the memory keeps: 1, returns off moving tracks, one marking its cell; 2, off every track, three scans
+# to mark (docs/design.md, "A memory without ghosts"); validation rows cached under another are stale
+REVISION = 2
 
 
 def static_returns(scan: Scan, pose: tuple[float, float, float], tracks: TrackSet) -> FloatArray:
@@ -129,14 +121,11 @@ class ScanRoute:
         self._folded: Scan | None = None  # the last scan object folded in
         self._stamp = np.zeros(0, dtype=np.int64)  # per cell, the last scan whose beams lowered it
         self._tag = 0  # scans folded in
-        self.turn = 0  # +1 / -1: turn on the spot to the left / right before following the way round
-        self.turned = 0  # control steps on which it did
 
     def reset(self) -> None:
         self.grid = None
         self._last = None
         self._folded = None
-        self.turn = 0
 
     # ------------------------------------------------------------------------------------------- memory
     def _ij(self, points: FloatArray) -> NDArray[np.intp]:
@@ -190,23 +179,7 @@ class ScanRoute:
 
     # --------------------------------------------------------------------------------------------- way
     def goal_for(self, pose: tuple[float, float, float], goal: FloatArray) -> FloatArray:
-        """The goal to show the policy: ``goal`` itself unless what is known stands between. Sets
-        :attr:`turn` for the way round shown: nonzero while the robot is to turn towards it first."""
-        shown = self._shown(pose, goal)
-        if shown is goal or np.array_equal(shown, goal):
-            self.turn = 0
-            return shown
-        bearing = math.remainder(math.atan2(shown[1] - pose[1], shown[0] - pose[0]) - pose[2], math.tau)
-        if self.turn == 0 and abs(bearing) > BEHIND_RAD:
-            self.turn = 1 if bearing >= 0.0 else -1  # the side it lies on now, held while turning
-        elif self.turn != 0 and (
-            abs(bearing) < AHEAD_RAD or (bearing * self.turn < 0.0 and abs(bearing) <= BEHIND_RAD)
-        ):
-            self.turn = 0  # ahead now, or no longer behind but on the other side: the policy's to follow
-        self.turned += self.turn != 0
-        return shown
-
-    def _shown(self, pose: tuple[float, float, float], goal: FloatArray) -> FloatArray:
+        """The goal to show the policy: ``goal`` itself unless what is known stands between."""
         if self.grid is None:
             return np.asarray(goal, dtype=np.float64)
         here = np.array(pose[:2], dtype=np.float64)

@@ -39,9 +39,7 @@ to put off a walker who is coming anyway (docs/design.md, "Never into what stand
 With ``route`` (off by default; ``shield?route=1:SPEC``) the policy is shown, instead of its goal, a nearer
 one on the shortest way round what the scan has shown, whenever that stands between the robot and its
 goal (:mod:`risknav.agents.route`): the policy has no memory, and behind a wall longer than its laser's
-range it would follow the wall back and forth (docs/design.md, "A way round"). While that way round lies
-behind the robot, the command is a turn on the spot towards it (``ScanRoute.turn``), filtered as any other,
-and the policy is not asked (docs/design.md, "Turning round").
+range it would follow the wall back and forth (docs/design.md, "A way round").
 
 The filter itself is not a planner: it never steers towards the goal, and with nothing in range it is inert.
 The constants are fixed here, not tuned on any test (docs/design.md, "A safety filter").
@@ -407,9 +405,6 @@ class ShieldedPolicy:
         built for, and the policy may be shown a nearer one on the way round."""
         if self.route is not None and goal is not None:
             obs = self._routed(obs, scan, tracks, ego, goal)
-            if self.route.turn:  # the way round lies behind: turn on the spot towards it first
-                spin = np.array([-1.0, float(self.route.turn)], dtype=np.float32)
-                return self.shield.filter(spin, scan, tracks, ego)
         return self.shield.filter(self.inner.act(obs), scan, tracks, ego)
 
     def _routed(
