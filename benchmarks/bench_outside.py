@@ -1,12 +1,15 @@
 """Scenes outside every suite: writes benchmarks/results/outside.json.
 
-Thirteen scenes in `benchmarks/scenarios/outside/`. Ten were written after `pretrained:crowd` was chosen:
+Fifteen scenes in `benchmarks/scenarios/outside/`. Ten were written after `pretrained:crowd` was chosen:
 bigger halls, a corridor with counter-flow, pillars, clutter and thin poles, a dense cooperative crowd,
 fast blind walkers, a training-only recording replayed faster, and a wall between start and goal. Three
 more with walls in the way (an office of three rooms joined by doors, an L-shaped corridor, an S-bend)
-were written after the route's memory changed ("A memory without ghosts"). No policy was trained,
-selected or tuned on them. The corridor and the wall scene did show the route's faults, which were then
-traced and mended on training and validation rooms (docs/design.md). They say how the shipped policy does
+were written after the route's memory changed ("A memory without ghosts"), and two with dead ends (a
+bay closed at its far end, store aisles closed at one end) while a change to the route was on
+validation ("Turning round"), before any policy ran on them. No policy was trained, selected or tuned
+on them. The corridor and the wall scene did show the route's faults, which were then traced and
+mended on training and validation rooms, and the office scene a fault that no candidate mended on
+validation (docs/design.md). They say how the shipped policy does
 where nothing registered goes. Each policy runs every scene for EPISODES episodes from the evaluation
 seeds, two workers.
 
