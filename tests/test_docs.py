@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -81,3 +82,19 @@ def test_readme_install_commands() -> None:
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     for extra in ("train", "video", "cluster", "ros2", "dev"):
         assert f"`{extra}`" in text and extra in extras
+
+
+def test_the_outside_table_is_the_one_its_json_renders() -> None:
+    """benchmarks/results/outside.md is generated from outside.json by the bench, not written by hand."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_outside", ROOT / "benchmarks" / "bench_outside.py")
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    results = ROOT / "benchmarks" / "results"
+    doc = json.loads((results / "outside.json").read_text(encoding="utf-8"))
+    assert (results / "outside.md").read_text(encoding="utf-8") == bench.table(doc)
+    assert len({r["scenario"] for r in doc["rows"]}) == len(
+        list((ROOT / "benchmarks/scenarios/outside").glob("*.toml"))
+    )
