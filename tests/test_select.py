@@ -11,6 +11,7 @@ import pytest
 from risknav.agents.policy import ObservationSpec
 from risknav.agents.td3 import save_policy_file
 from risknav.cli import main
+from risknav.config import ConfigError
 from risknav.evaluation.select import checkpoints
 from risknav.sim import DYNAMICS_REVISION
 
@@ -171,7 +172,7 @@ def test_pool_scores_only_the_groups_a_kept_row_lacks(tmp_path: Path, monkeypatc
     calls: list[tuple[str, list[str]]] = []
     rate = {"train": 1.0, "train-fast": 0.5}
 
-    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         calls.append((path.parent.name, [scen.name for _, scen, _ in plan]))
         success = {scen.name: rate[group] for group, scen, _ in plan}
         return {"groups": {g: rate[g] for g, _, _ in plan}, "score": 0.0, "worst_group": 0.0,
@@ -207,7 +208,7 @@ def test_rows_scored_under_another_revision_of_the_route_memory_are_stale(
 
     calls: list[str] = []
 
-    def fake(path: Path, plan: list, workers: int, shield: object = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: object = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         calls.append(path.parent.name)
         return _scored(path.name, 0.5, plan)
 
@@ -235,7 +236,7 @@ def test_pool_keeps_rows_already_scored_on_the_same_set(tmp_path: Path, monkeypa
 
     scored: list[str] = []
 
-    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         scored.append(path.parent.name)
         score = 1.0 if path.parent.name == "b" else 0.5
         return _scored(path.name, score, plan)
@@ -261,7 +262,7 @@ def test_a_pool_stopped_half_way_resumes_with_what_it_had_scored(tmp_path: Path,
 
     scored: list[str] = []
 
-    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         if path.parent.name == "c" and "c" not in scored:
             scored.append("c")
             raise KeyboardInterrupt  # the session stops while c is being scored
@@ -288,7 +289,7 @@ def test_pool_finalists_are_scored_again_on_more_rooms_and_decide(tmp_path: Path
     first = {"a": 0.5, "b": 1.0, "c": 0.1}  # the first round's scores; the final round reverses a and b
     final = {"a": 0.9, "b": 0.6}
 
-    def fake(path: Path | str, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path | str, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         name = path if isinstance(path, str) else path.parent.name
         calls.append((name, len(plan)))
         if isinstance(path, str):  # a reference planner: better than every candidate, never chosen
@@ -333,7 +334,7 @@ def test_pool_with_shield_scores_behind_it_and_ships_it(tmp_path: Path, monkeypa
     pretrained = _pretrained_dir(tmp_path, monkeypatch)
     shielded: list[bool] = []
 
-    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         shielded.append(shield)
         return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
 
@@ -388,9 +389,12 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
     seen: list[object] = []
 
     def fake_pool(*args: object) -> dict:  # type: ignore[type-arg]
-        seen.append(args[-2])  # the filter (the last argument is the goal horizon)
-        horizons.append(args[-1])
+        seen.append(args[-3])  # the filter (then the goal horizon and the validation seed)
+        horizons.append(args[-2])
+        seeds.append(args[-1])
         return {"selected": "x"}
+
+    seeds: list[object] = []
 
     horizons: list[object] = []
 
@@ -410,7 +414,9 @@ def test_cli_shield_options_reach_the_pool(tmp_path: Path, monkeypatch, capsys) 
         False,
         False,
     ]
-    assert horizons == [None] * 5 + [3.0]
+    assert horizons == [None] * 5 + [3.0] and seeds == [900_000] * 6
+    assert main(["select", "--pool", "a", "--out", out, "--validation-seed", "900192"]) == 0
+    assert seeds[-1] == 900_192
     assert main(["select", "--pool", "a", "--out", out, "--shield-horizon", "2.0"]) != 0
     assert "need --shield" in capsys.readouterr().err
     assert main(["select", "--pool", "a", "--out", out, "--shield-keep-off-static"]) != 0
@@ -428,7 +434,7 @@ def test_shipping_the_same_network_behind_another_filter_keeps_how_it_was_chosen
 
     pretrained = _pretrained_dir(tmp_path, monkeypatch)
 
-    def fake(path: Path, plan: list, workers: int, shield: object = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: object = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         return _scored(path.name, 1.0 if path.parent.name == "b" else 0.5, plan)
 
     monkeypatch.setattr(select_mod, "score_on_set", fake)
@@ -493,7 +499,7 @@ def test_pool_with_a_goal_horizon_scores_and_ships_copies_with_it(tmp_path: Path
     pretrained = _pretrained_dir(tmp_path, monkeypatch)
     scored: list[Path] = []
 
-    def fake(path: Path, plan: list, workers: int, shield: bool = False) -> dict:  # type: ignore[type-arg]
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
         scored.append(path)
         return _scored(path.name, 1.0 if "b" in path.name else 0.5, plan)
 
@@ -518,3 +524,34 @@ def test_pool_with_a_goal_horizon_scores_and_ships_copies_with_it(tmp_path: Path
 def test_goal_horizon_is_a_pool_option(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["select", str(tmp_path), "--goal-horizon", "3"]) != 0
     assert "--goal-horizon is a --pool option" in capsys.readouterr().err
+    assert main(["select", str(tmp_path), "--validation-seed", "900192"]) != 0
+    assert "--validation-seed is a --pool option" in capsys.readouterr().err
+
+
+def test_a_pool_on_another_block_of_validation_seeds_scores_it_afresh(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``--validation-seed``: the rooms and episodes of a block no selection on the first rooms has seen;
+    rows scored from another seed are never kept, and the seed is recorded."""
+    import risknav.evaluation.select as select_mod
+
+    calls: list[tuple[int, list[str]]] = []
+
+    def fake(path: Path, plan: list, workers: int, shield: bool = False, seed: int = 0) -> dict:  # type: ignore[type-arg]
+        calls.append((seed, sorted(s.name for _, s, _ in plan)))
+        return _scored(path.name, 0.5, plan)
+
+    monkeypatch.setattr(select_mod, "score_on_set", fake)
+    _run_with_selected(tmp_path / "a", 1.0, "a")
+    out = tmp_path / "pool"
+    first = select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("generated", "train"), 2, 1)
+    assert calls == [(900_000, ["gen-900000", "gen-900001", "train"])]
+    assert first["validation_seed"] == 900_000
+    fresh = select_mod.select_pool(
+        [str(tmp_path / "a")], out, 1, 1, ("generated", "train"), 2, 1, seed=900_002
+    )
+    assert calls[1:] == [(900_002, ["gen-900002", "gen-900003", "train"])]  # not kept from the first block
+    assert fresh["validation_seed"] == 900_002
+    select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("generated", "train"), 2, 1, seed=900_002)
+    assert len(calls) == 2  # the same block again: kept
+    for bad in (899_999, 999_999):  # a training seed; rooms running into the evaluation seeds
+        with pytest.raises(ConfigError, match="validation seeds"):
+            select_mod.select_pool([str(tmp_path / "a")], out, 1, 1, ("generated",), 2, 1, seed=bad)

@@ -46,7 +46,7 @@ from risknav.config import VALIDATION_SEED, from_mapping
 from risknav.evaluation.rollout import evaluate_many
 from risknav.sim import DYNAMICS_REVISION
 from risknav.sim.generator import GENERATOR_PRESETS, room_prefix
-from risknav.sim.mix import validation_set
+from risknav.sim.mix import check_validation_seeds, validation_set
 from risknav.sim.scenario import Scenario
 from risknav.sim.scenarios import PAPER_TESTS
 
@@ -106,10 +106,12 @@ def score_on_set(
     plan: list[tuple[str, Scenario, int]],
     workers: int,
     shield: bool | ShieldConfig = False,
+    seed: int = VALIDATION_SEED,
 ) -> dict[str, Any]:
     """Score a checkpoint (or a ``baseline:NAME``) on a validation set: ``(group, scenario, episodes)``
-    triples; with ``shield``, behind the scan-only safety filter (``shield:``: its default constants, or
-    the given ones), unless the file drives behind its own (its header says so)."""
+    triples, each scenario's episodes seeded from ``seed``; with ``shield``, behind the scan-only safety
+    filter (``shield:``: its default constants, or the given ones), unless the file drives behind its own
+    (its header says so)."""
     policy: Any = path
     if not isinstance(path, str):  # a file: behind the filter its header names (a run trained behind it)
         policy = load_policy(str(path))
@@ -123,9 +125,7 @@ def score_on_set(
     collisions = 0.0
     for n in sorted({episodes for _, _, episodes in plan}):
         part = [(group, scen) for group, scen, episodes in plan if episodes == n]
-        results = evaluate_many(
-            policy, [scen for _, scen in part], n, VALIDATION_SEED, workers=workers, progress=False
-        )
+        results = evaluate_many(policy, [scen for _, scen in part], n, seed, workers=workers, progress=False)
         for (group, _), r in zip(part, results, strict=True):
             success[r["scenario"]] = r["success_rate"]
             groups.setdefault(group, []).append(r["success_rate"])
@@ -142,11 +142,19 @@ def score_on_set(
 
 
 def validation_plan(
-    cfg: TrainConfig, names: tuple[str, ...] | None, rooms: int | None, episodes: int, room_episodes: int
+    cfg: TrainConfig,
+    names: tuple[str, ...] | None,
+    rooms: int | None,
+    episodes: int,
+    room_episodes: int,
+    seed: int = VALIDATION_SEED,
 ) -> list[tuple[str, Scenario, int]]:
-    """The run's validation set (or ``names``) as ``(group, scenario, episodes)``; test suites refused."""
+    """The run's validation set (or ``names``) as ``(group, scenario, episodes)``, its rooms from ``seed``
+    (and every episode seeded from it, a named scenario's ``episodes`` too); test suites refused."""
     chosen = names or cfg.validation_names or ()
-    pairs = validation_set(chosen, cfg.validation_rooms if rooms is None else rooms, cfg.generator)
+    rooms = cfg.validation_rooms if rooms is None else rooms
+    check_validation_seeds(seed, max(episodes, room_episodes), "validation episodes")
+    pairs = validation_set(chosen, rooms, cfg.generator, seed)
     return [
         (
             f"{room_prefix(g)}_mean" if g in GENERATOR_PRESETS else g,
@@ -226,16 +234,17 @@ def _rank_on_set(
     room_episodes: int,
     out_dir: Path,
     shield: bool | ShieldConfig = False,
+    seed: int = VALIDATION_SEED,
 ) -> dict[str, Any]:
-    """Score ``(label, policy file)`` candidates on ``plan`` (``shield``: each behind the safety filter),
-    rank them (mean over groups, then the worst group, then fewer collisions), copy the best to
-    ``out_dir/selected.npz`` and write the summary (each row's label under ``key``) to
-    ``out_dir/selection.json``. A candidate already scored there with the same episodes, filter and
-    simulator (``DYNAMICS_REVISION``), from a file with the same digest, keeps its rates instead of
-    being re-run (the episodes are seeded, so they would come out the same), and only the scenarios of
-    ``plan`` that its row lacks are scored: a pool grows in candidates and in validation groups without
-    rescoring. The file is rewritten after each newly scored candidate (``"complete": false`` until the
-    end), so a pool stopped half-way resumes with what it had scored."""
+    """Score ``(label, policy file)`` candidates on ``plan``, its episodes seeded from ``seed`` (``shield``:
+    each behind the safety filter), rank them (mean over groups, then the worst group, then fewer
+    collisions), copy the best to ``out_dir/selected.npz`` and write the summary (each row's label under
+    ``key``) to ``out_dir/selection.json``. A candidate already scored there with the same episodes, seed,
+    filter and simulator (``DYNAMICS_REVISION``), from a file with the same digest, keeps its rates
+    instead of being re-run (the episodes are seeded, so they would come out the same), and only the
+    scenarios of ``plan`` that its row lacks are scored: a pool grows in candidates and in validation
+    groups without rescoring. The file is rewritten after each newly scored candidate (``"complete":
+    false`` until the end), so a pool stopped half-way resumes with what it had scored."""
     validation = sorted({s.name for _, s, _ in plan})
     config = _shield_config(shield)
     record = None if config is None else config.record()
@@ -250,12 +259,13 @@ def _rank_on_set(
             old.get("shield"),
             old.get("dynamics", 1),
             old.get("route_revision", None if route is None else 1),  # rows from before the revision: 1
-        ) == (episodes, room_episodes, record, DYNAMICS_REVISION, route):
+            old.get("validation_seed", VALIDATION_SEED),
+        ) == (episodes, room_episodes, record, DYNAMICS_REVISION, route, seed):
             done = {(r[key], r["sha256"]): r for r in old["candidates"] if key in r and "sha256" in r}
     head = {
         "episodes_per_scenario": episodes,
         "episodes_per_room": room_episodes,
-        "validation_seed": VALIDATION_SEED,
+        "validation_seed": seed,
         "validation": validation,
         "shield": record,
         "dynamics": DYNAMICS_REVISION,
@@ -271,7 +281,7 @@ def _rank_on_set(
         missing = plan if kept is None else [t for t in plan if t[1].name not in kept["success"]]
         row = kept or {}
         if missing:
-            row = _merged(row, score_on_set(path, missing, workers, shield=shield), plan)
+            row = _merged(row, score_on_set(path, missing, workers, shield=shield, seed=seed), plan)
         row = {key: label, **row, "sha256": digest, "weights_sha256": weights_digest(path)}
         rows.append(row)
         if missing:  # after each newly scored row, so a stopped pool resumes where it was (rows kept)
@@ -365,6 +375,7 @@ def select_pool(
     references: tuple[str, ...] = (),
     shield: bool | ShieldConfig = False,
     goal_horizon_m: float | None = None,
+    seed: int = VALIDATION_SEED,
 ) -> dict[str, Any]:
     """Score every source's policy on one validation set and copy the best to ``out_dir/selected.npz``
     (scores in ``out_dir/selection.json``). With ``finalists`` N, the best N of that round are scored
@@ -375,7 +386,10 @@ def select_pool(
     ``shield`` every candidate is scored behind the scan-only safety filter (its default constants), the
     way it would then be shipped; references are scored as they are. With ``goal_horizon_m`` every
     source is scored (and the winner shipped) as a copy of its file in ``out_dir/goal-horizon/`` whose
-    header has that goal horizon (``MlpPolicy``): the same layers, a goal further away read as that far."""
+    header has that goal horizon (``MlpPolicy``): the same layers, a goal further away read as that far.
+    ``seed`` (default ``VALIDATION_SEED``) moves the whole set, rooms and episodes, to other validation
+    seeds: from ``VALIDATION_SEED + R`` with ``R`` rooms per preset, a block that no selection on the
+    first ``R`` rooms has seen."""
     if len(set(sources)) != len(sources):
         raise ValueError("--pool: a source is named twice")
     if finalists < 0 or (final_rooms is not None and final_rooms < 1):
@@ -388,11 +402,11 @@ def select_pool(
         load_policy(spec)  # an unknown baseline fails here, before any episode
     members = [(spec, *pool_source(spec)) for spec in sources]
     validation = TrainConfig(validation=names or POOL_VALIDATION)
-    plan = validation_plan(validation, None, rooms, episodes, room_episodes)
+    plan = validation_plan(validation, None, rooms, episodes, room_episodes, seed)
     files = [(spec, path) for spec, path, _ in members]
     if goal_horizon_m is not None:
         files = [(spec, _with_goal_horizon(spec, path, out_dir, goal_horizon_m)) for spec, path in files]
-    summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir, shield)
+    summary = _rank_on_set(files, "source", plan, workers, episodes, room_episodes, out_dir, shield, seed)
     deciding = plan
     if 0 < finalists < len(members):
         order = sorted(summary["candidates"], key=_rank_key, reverse=True)
@@ -400,7 +414,7 @@ def select_pool(
         wide = 3 * rooms if final_rooms is None else final_rooms
         more = max(1, round(episodes * wide / rooms))
         print(f"finalists ({finalists}), on {wide} rooms per preset:", flush=True)
-        final_plan = validation_plan(validation, None, wide, more, room_episodes)
+        final_plan = validation_plan(validation, None, wide, more, room_episodes, seed)
         final = _rank_on_set(
             [f for f in files if f[0] in chosen],
             "source",
@@ -410,6 +424,7 @@ def select_pool(
             room_episodes,
             out_dir / "final",
             shield,
+            seed,
         )
         first = [_compact(r) for r in summary["candidates"]]
         summary = {
@@ -422,7 +437,7 @@ def select_pool(
     if references:
         rows = []
         for spec in references:
-            row = score_on_set(spec, deciding, workers)
+            row = score_on_set(spec, deciding, workers, seed=seed)
             rows.append(_compact({**row, "source": spec}))
             print(
                 f"{spec:>22}: score {row['score']:.3f}  worst {row['worst_group']:.3f}  (reference)",
@@ -611,6 +626,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "on its bearing (the policy header's goal_horizon_m; default: the goal as it is)",
     )
     parser.add_argument(
+        "--validation-seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help=f"with --pool: the validation set's rooms and episodes from seed S (default {VALIDATION_SEED}); "
+        f"{VALIDATION_SEED} + R with --rooms R: a block of rooms no selection on the first R has seen",
+    )
+    parser.add_argument(
         "--final-rooms",
         type=int,
         default=None,
@@ -676,6 +699,7 @@ def run(args: argparse.Namespace) -> int:
             tuple(args.references),
             shield,
             args.goal_horizon,
+            VALIDATION_SEED if args.validation_seed is None else args.validation_seed,
         )
         print(f"selected {summary['selected']} -> {out / 'selected.npz'}")
         if args.ship:
@@ -684,6 +708,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.goal_horizon is not None:
         raise ValueError("--goal-horizon is a --pool option")
+    if args.validation_seed is not None:
+        raise ValueError("--validation-seed is a --pool option")
     if not args.run_dir:
         raise ValueError("name a run folder (or choose among runs with --pool SRC ... --out DIR)")
     summary = select(

@@ -120,26 +120,38 @@ class ScenarioMix:
 
 
 # ------------------------------------------------------------------------------------------ validation
-def validation_rooms(preset: str, rooms: int, generator: GeneratorParams | None = None) -> list[Scenario]:
-    """The fixed validation rooms of a preset: seeds ``VALIDATION_SEED .. VALIDATION_SEED + rooms - 1``."""
-    if not 0 <= rooms <= EVALUATION_SEED - VALIDATION_SEED:
-        most = EVALUATION_SEED - VALIDATION_SEED
-        raise ConfigError(f"validation rooms must lie in [0, {most}], got {rooms}")
+def validation_rooms(
+    preset: str, rooms: int, generator: GeneratorParams | None = None, seed: int = VALIDATION_SEED
+) -> list[Scenario]:
+    """The fixed validation rooms of a preset: seeds ``seed .. seed + rooms - 1`` (``seed`` from
+    ``VALIDATION_SEED``, the rooms below ``EVALUATION_SEED``; another ``seed`` is a block of rooms that a
+    selection from ``VALIDATION_SEED`` has not seen)."""
+    check_validation_seeds(seed, rooms, "validation rooms")
     params = preset_params(preset, generator)
-    return [generated_scenario(VALIDATION_SEED + i, params, room_prefix(preset)) for i in range(rooms)]
+    return [generated_scenario(seed + i, params, room_prefix(preset)) for i in range(rooms)]
+
+
+def check_validation_seeds(seed: int, count: int, what: str) -> None:
+    """``count`` seeds from ``seed`` must lie among the validation seeds, ``[VALIDATION_SEED,
+    EVALUATION_SEED)``: never a training or an evaluation seed."""
+    if not VALIDATION_SEED <= seed <= EVALUATION_SEED or not 0 <= count <= EVALUATION_SEED - seed:
+        raise ConfigError(
+            f"{what}: {count} seeds from {seed} must lie in [{VALIDATION_SEED}, {EVALUATION_SEED}) "
+            "(validation seeds)"
+        )
 
 
 def validation_set(
-    names: Sequence[str], rooms: int, generator: GeneratorParams | None = None
+    names: Sequence[str], rooms: int, generator: GeneratorParams | None = None, seed: int = VALIDATION_SEED
 ) -> list[tuple[str, Scenario]]:
     """Expand validation names to ``(group, scenario)`` pairs: a generator preset becomes its ``rooms``
-    validation rooms (group = the preset), any other name its scenario (group = its name). Every
-    scenario is checked to be held out from the test suites."""
+    validation rooms from ``seed`` (group = the preset), any other name its scenario (group = its name).
+    Every scenario is checked to be held out from the test suites."""
     out: list[tuple[str, Scenario]] = []
     for name in names:
         if name in GENERATOR_PRESETS:
             check_generator_held_out(preset_params(name, generator), f"validation source '{name}'")
-            out += [(name, s) for s in validation_rooms(name, rooms, generator)]
+            out += [(name, s) for s in validation_rooms(name, rooms, generator, seed)]
         else:
             scenario = get_scenario(name)
             check_held_out(scenario, "validation")
