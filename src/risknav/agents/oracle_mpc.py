@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from risknav.agents.baselines import _Baseline, _to_action
 from risknav.config import RewardConfig
-from risknav.sim.collision import disc_segment_distance
+from risknav.sim.collision import disc_segment_distance, point_segment_distance2, segment_walls_distance2
 from risknav.types import FloatArray
 
 if TYPE_CHECKING:
@@ -95,15 +95,6 @@ def _seek(lx: float, ly: float, v_max: float, w_max: float) -> tuple[float, floa
 
 # ------------------------------------------------------------------------------------------ the guide
 @numba.njit(cache=True)
-def _point_segment2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
-    ex, ey = bx - ax, by - ay
-    ll = ex * ex + ey * ey
-    t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
-    t = min(1.0, max(0.0, t))
-    return (ax + t * ex - px) ** 2 + (ay + t * ey - py) ** 2
-
-
-@numba.njit(cache=True)
 def _sight(
     ax: float,
     ay: float,
@@ -116,26 +107,11 @@ def _sight(
 ) -> bool:
     """True if the segment a-b keeps ``wall_inflate`` from every wall and ``r + disc_inflate`` from every
     disc."""
-    for j in range(walls.shape[0]):
-        cx, cy, dx, dy = walls[j, 0], walls[j, 1], walls[j, 2], walls[j, 3]
-        # proper crossing, else the nearest of the four end-point distances
-        d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-        d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
-        d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
-        d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
-        if d1 * d2 < 0 and d3 * d4 < 0:
-            return False
-        near = min(
-            _point_segment2(cx, cy, ax, ay, bx, by),
-            _point_segment2(dx, dy, ax, ay, bx, by),
-            _point_segment2(ax, ay, cx, cy, dx, dy),
-            _point_segment2(bx, by, cx, cy, dx, dy),
-        )
-        if near < wall_inflate * wall_inflate:
-            return False
+    if segment_walls_distance2(ax, ay, bx, by, walls) < wall_inflate * wall_inflate:
+        return False
     for k in range(discs.shape[0]):
         r = discs[k, 2] + disc_inflate
-        if _point_segment2(discs[k, 0], discs[k, 1], ax, ay, bx, by) < r * r:
+        if point_segment_distance2(discs[k, 0], discs[k, 1], ax, ay, bx, by) < r * r:
             return False
     return True
 

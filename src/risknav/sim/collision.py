@@ -77,6 +77,39 @@ def disc_segment_distance(px: float, py: float, segments: FloatArray) -> float:
 
 
 @numba.njit(cache=True)
+def point_segment_distance2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Squared distance from point ``p`` to the segment ``a``-``b``."""
+    ex, ey = bx - ax, by - ay
+    ll = ex * ex + ey * ey
+    t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
+    t = min(1.0, max(0.0, t))
+    return (ax + t * ex - px) ** 2 + (ay + t * ey - py) ** 2
+
+
+@numba.njit(cache=True)
+def segment_walls_distance2(ax: float, ay: float, bx: float, by: float, walls: FloatArray) -> float:
+    """Squared smallest distance between the segment ``a``-``b`` and any wall ``(M, 4)``: 0 where they
+    cross, else the nearest of the four end-point-to-segment distances of each pair."""
+    best = math.inf
+    for j in range(walls.shape[0]):
+        cx, cy, dx, dy = walls[j, 0], walls[j, 1], walls[j, 2], walls[j, 3]
+        d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        if d1 * d2 < 0 and d3 * d4 < 0:
+            return 0.0
+        near = min(
+            point_segment_distance2(cx, cy, ax, ay, bx, by),
+            point_segment_distance2(dx, dy, ax, ay, bx, by),
+            point_segment_distance2(ax, ay, cx, cy, dx, dy),
+            point_segment_distance2(bx, by, cx, cy, dx, dy),
+        )
+        best = min(best, near)
+    return best
+
+
+@numba.njit(cache=True)
 def wall_frames(segments: FloatArray) -> FloatArray:
     """Each segment's unit direction and length ``(M, 3)`` (``0, 0, 0`` for a degenerate one): what
     :func:`slide_off_walls` needs of a wall, computed once for many discs and sub-steps."""

@@ -15,6 +15,7 @@ import numpy as np
 from risknav.config import ConfigError
 from risknav.sim.collision import disc_segment_distance
 from risknav.sim.crowd.base import CrowdModel
+from risknav.sim.crowd.detour import Detours
 from risknav.sim.crowd.random_walk import RandomWalkCrowd
 from risknav.sim.crowd.scripted import ScriptedCrowd, ScriptedModel
 from risknav.sim.crowd.waypoints import ON_ARRIVAL, WaypointPlan
@@ -102,6 +103,8 @@ def _reactive(
     walls: FloatArray,
 ) -> CrowdModel:
     waypoints = []
+    detours = Detours(walls)
+    interior = walls.shape[0] > 4  # the arena's four sides alone never stand in a walker's way
     for i in idx:
         m = members[i]
         points = [np.asarray(p, dtype=np.float64) for p in m.waypoints]
@@ -109,6 +112,8 @@ def _reactive(
             points = [_draw_goal(s, m, rng, walls)]
         if m.spec.on_arrival == "loop":
             points.append(np.asarray(m.position, dtype=np.float64))  # the loop runs through the start
+        if interior:  # round the walls, not into them (risknav.sim.crowd.detour)
+            points = detours.route(np.asarray(m.position, dtype=np.float64), points, m.radius_m)
         waypoints.append(np.array(points))
     plan = WaypointPlan(
         waypoints,
