@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from risknav.sim.collision import arena_segments
-from risknav.sim.crowd.detour import CLEARANCE_M, Detours
+from risknav.sim.crowd.detour import CLEARANCE_M, CORNER_M, Detours
 from risknav.sim.scenarios import get_scenario
 from risknav.sim.world import World
 
@@ -37,19 +37,23 @@ def test_a_leg_through_a_wall_is_bent_through_the_door() -> None:
 def test_a_door_narrower_than_the_walker_has_no_way_round() -> None:
     d = Detours(SPLIT)
     a, b = np.array([-2.0, -1.0]), np.array([2.0, -1.0])
-    assert d.way(a, b, 0.5 - CLEARANCE_M + 0.01) is None  # 1 m door, a 0.96 m wide walker plus margins
+    assert d.way(a, b, 0.5 - CLEARANCE_M + 0.01) is None  # 1 m door, a 0.92 m wide walker plus margins
     # route keeps such a leg straight: the waypoints as given
-    route = d.route(a, [b, a], 0.5)
+    route, tol = d.route(a, [b, a], 0.5, 0.1)
     assert len(route) == 2 and np.array_equal(route[0], b) and np.array_equal(route[1], a)
+    assert tol == [0.1, 0.1]
 
 
 def test_a_loop_is_bent_both_ways() -> None:
     d = Detours(SPLIT)
     a, b = np.array([-2.0, -1.0]), np.array([2.0, -1.0])
-    route = d.route(a, [b, a], 0.2)  # there and back: the loop of a walker starting at a
+    route, tol = d.route(a, [b, a], 0.2, 0.1)  # there and back: the loop of a walker starting at a
     assert np.array_equal(route[-1], a) and any(np.array_equal(p, b) for p in route)
     k = next(i for i, p in enumerate(route) if np.array_equal(p, b))
     assert k >= 1 and len(route) - k - 1 >= 1  # corners before b and after it
+    # the waypoints keep their tolerance, a corner is passed within as much as it lies off the wall end
+    assert tol[k] == tol[-1] == 0.1
+    assert all(t == pytest.approx(0.2 + CORNER_M) for i, t in enumerate(tol) if i not in (k, len(tol) - 1))
     legs = [a, *route]
     assert all(d.in_sight(p, q, 0.2) for p, q in zip(legs[:-1], legs[1:], strict=True))
 

@@ -4,10 +4,12 @@ The social-force and ORCA models steer towards their next waypoint and avoid wal
 walker whose goal lies behind a wall (drawn at random in a room split by walls, or in a generated room's
 other half) would press against that wall for the rest of the episode, where a person walks through the
 door. Before an episode, each leg of a reactive walker's route (from its start to its first waypoint, between
-waypoints, and back to the start for a loop) that passes within the walker's radius plus ``CLEARANCE_M``
-of a wall is replaced by the shortest way round: a visibility graph over points ``CORNER_M`` beyond each
-wall end (eight around each, those clear of every wall), edges the segments that keep the same clearance
-from every wall. A leg with no way round (a gap narrower than the walker) is kept straight, as before.
+waypoints, and back to the start for a loop) along which the walker would touch a wall is replaced by the
+shortest way round: a visibility graph over points the walker's radius plus ``CORNER_M`` beyond each wall
+end (eight around each, those clear of every wall), edges the segments that keep its radius plus
+``CLEARANCE_M`` off every wall. A corner counts as passed within as much of it (its radius plus
+``CORNER_M``), so walkers round a wall end in a band instead of queueing for one point. A leg with no way
+round (a gap narrower than the walker) is kept straight, as before.
 Nothing is drawn at random, and a leg in sight is left as it is, so open rooms are unchanged to the bit.
 """
 
@@ -23,8 +25,8 @@ from scipy.sparse.csgraph import dijkstra
 from risknav.sim.collision import segment_walls_distance2
 from risknav.types import FloatArray
 
-CLEARANCE_M = 0.05  # a leg is in sight if it keeps the walker's radius plus this off every wall ...
-CORNER_M = 0.12  # ... and the way round runs through points the walker's radius plus this beyond wall ends
+CLEARANCE_M = 0.05  # the way round keeps the walker's radius plus this off every wall ...
+CORNER_M = 0.12  # ... through points the walker's radius plus this beyond wall ends
 
 
 @numba.njit(cache=True)
@@ -60,9 +62,9 @@ class Detours:
         self._corners: dict[float, tuple[FloatArray, FloatArray]] = {}
 
     def in_sight(self, a: FloatArray, b: FloatArray, radius_m: float) -> bool:
-        """Whether a walker of ``radius_m`` can walk straight from ``a`` to ``b``."""
+        """Whether a walker of ``radius_m`` can walk straight from ``a`` to ``b`` without touching a wall."""
         gap = _segment_gap(float(a[0]), float(a[1]), float(b[0]), float(b[1]), self.walls)
-        return bool(gap >= radius_m + CLEARANCE_M)
+        return bool(gap >= radius_m)
 
     def _graph(self, radius_m: float) -> tuple[FloatArray, FloatArray]:
         """The corner points for walkers of ``radius_m`` and the lengths of the edges between them."""
@@ -114,16 +116,24 @@ class Detours:
             node = int(pred[node])
         return path[::-1]
 
-    def route(self, start: FloatArray, points: list[FloatArray], radius_m: float) -> list[FloatArray]:
-        """``points`` (a walker's waypoints, walked from ``start``) with the corners of the way round
-        inserted before each waypoint behind a wall; a leg with no way round stays straight. A loop's
-        points end at ``start`` (:func:`risknav.sim.crowd.spawn.build_models` appends it), so its wrap
+    def route(
+        self, start: FloatArray, points: list[FloatArray], radius_m: float, tolerance_m: float
+    ) -> tuple[list[FloatArray], list[float]]:
+        """``points`` (a walker's waypoints, walked from ``start``, each reached within ``tolerance_m``)
+        with the corners of the way round inserted before each waypoint behind a wall, and each point's
+        tolerance: a corner is passed once the walker is as near it as it lies beyond the wall end
+        (``radius_m + CORNER_M``), so walkers round a wall end in a band, not through one point. A leg with
+        no way round stays straight. A loop's points end at ``start`` (the spawn appends it), so its wrap
         from the last waypoint to the first is the first leg again, already bent."""
         out: list[FloatArray] = []
+        tol: list[float] = []
         here = np.asarray(start, dtype=np.float64)
         for p in points:
             p = np.asarray(p, dtype=np.float64)
-            out.extend(self.way(here, p, radius_m) or [])
+            way = self.way(here, p, radius_m) or []
+            out.extend(way)
+            tol.extend([radius_m + CORNER_M] * len(way))
             out.append(p)
+            tol.append(tolerance_m)
             here = p
-        return out
+        return out, tol

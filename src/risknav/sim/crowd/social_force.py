@@ -501,7 +501,7 @@ def _social_force_kernel(
         step = math.sqrt(applied[i, 0] ** 2 + applied[i, 1] ** 2) * dt
         dx = points[i, current[i], 0] - p[k, 0]
         dy = points[i, current[i], 1] - p[k, 1]
-        reach = tolerance[i] + step + 1e-3
+        reach = tolerance[i, current[i]] + step + 1e-3
         if not (stopped[i] or waiting[i]) and dx * dx + dy * dy < reach * reach:
             near = True
     return near

@@ -103,6 +103,7 @@ def _reactive(
     walls: FloatArray,
 ) -> CrowdModel:
     waypoints = []
+    tolerances = []
     detours = Detours(walls)
     interior = walls.shape[0] > 4  # the arena's four sides alone never stand in a walker's way
     for i in idx:
@@ -112,13 +113,16 @@ def _reactive(
             points = [_draw_goal(s, m, rng, walls)]
         if m.spec.on_arrival == "loop":
             points.append(np.asarray(m.position, dtype=np.float64))  # the loop runs through the start
+        tolerance = [WAYPOINT_TOLERANCE_M] * len(points)
         if interior:  # round the walls, not into them (risknav.sim.crowd.detour)
-            points = detours.route(np.asarray(m.position, dtype=np.float64), points, m.radius_m)
+            start = np.asarray(m.position, dtype=np.float64)
+            points, tolerance = detours.route(start, points, m.radius_m, WAYPOINT_TOLERANCE_M)
         waypoints.append(np.array(points))
+        tolerances.append(np.array(tolerance))
     plan = WaypointPlan(
         waypoints,
         np.array([ON_ARRIVAL.index(members[i].spec.on_arrival) for i in idx], dtype=np.int64),
-        np.full(len(idx), WAYPOINT_TOLERANCE_M),
+        tolerances,
     )
     speed = np.array([members[i].speed_mps for i in idx])
     awareness = np.array([members[i].spec.robot_awareness for i in idx])

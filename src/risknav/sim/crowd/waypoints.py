@@ -42,7 +42,7 @@ def _advance(
         c = current[i]
         dx = positions[i, 0] - points[i, c, 0]
         dy = positions[i, 1] - points[i, c, 1]
-        if dx * dx + dy * dy >= tolerance[i] * tolerance[i]:
+        if dx * dx + dy * dy >= tolerance[i, c] * tolerance[i, c]:
             continue
         if c + 1 < count[i]:
             current[i] = c + 1
@@ -88,11 +88,15 @@ class WaypointPlan:
     """Waypoints of ``n`` pedestrians, padded to one array ``(n, W, 2)``; all updates vectorised.
 
     ``waypoints[i]`` is an ``(W_i, 2)`` array (``W_i >= 1``), ``on_arrival[i]`` an index into
-    :data:`ON_ARRIVAL`, ``tolerance_m[i]`` how near counts as reached.
+    :data:`ON_ARRIVAL`, ``tolerance_m[i]`` how near counts as reached: one number per pedestrian, or
+    (``(W_i,)`` each, a list) one per waypoint, as for the corners of a way round a wall.
     """
 
     def __init__(
-        self, waypoints: list[FloatArray], on_arrival: NDArray[np.int64], tolerance_m: FloatArray
+        self,
+        waypoints: list[FloatArray],
+        on_arrival: NDArray[np.int64],
+        tolerance_m: FloatArray | list[FloatArray],
     ) -> None:
         n = len(waypoints)
         width = max((len(w) for w in waypoints), default=1)
@@ -105,7 +109,9 @@ class WaypointPlan:
             self.points[i, : len(w)] = w
             self.count[i] = len(w)
         self.on_arrival = np.asarray(on_arrival, dtype=np.int64).reshape(n)
-        self.tolerance = np.asarray(tolerance_m, dtype=np.float64).reshape(n)
+        self.tolerance = np.zeros((n, width))  # per pedestrian and waypoint
+        for i in range(n):
+            self.tolerance[i, : self.count[i]] = np.asarray(tolerance_m[i], dtype=np.float64)
         self.current = np.zeros(n, dtype=np.int64)
         self.stopped = np.zeros(n, dtype=bool)
         self.waiting = np.zeros(n, dtype=bool)  # arrived, waiting for a clear start to respawn
