@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from risknav.sim.collision import arena_segments
-from risknav.sim.crowd.detour import CLEARANCE_M, CORNER_M, Detours
+from risknav.sim.crowd.detour import CLEARANCE_M, CORNER_M, Detours, detours_for
 from risknav.sim.scenarios import get_scenario
 from risknav.sim.world import World
 
@@ -107,3 +107,14 @@ def test_rooms_without_inner_walls_keep_their_waypoints() -> None:
     assert plans
     for plan in plans:  # a random goal and the loop back to the start: two waypoints each, none inserted
         assert plan.count.tolist() == [2] * len(plan.count)
+
+
+def test_the_ways_round_of_a_room_are_kept_for_its_next_episodes() -> None:
+    first = detours_for(SPLIT)
+    assert detours_for(SPLIT.copy()) is first  # the same walls: the same graphs, built once per radius
+    assert detours_for(SPLIT[:-1]) is not first
+    a, b = np.array([-2.0, -1.0]), np.array([2.0, -1.0])
+    way = first.way(a, b, 0.2)
+    assert way is not None
+    again = Detours(SPLIT).way(a, b, 0.2)
+    assert again is not None and np.array_equal(np.array(way), np.array(again))

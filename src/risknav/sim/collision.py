@@ -87,12 +87,26 @@ def point_segment_distance2(px: float, py: float, ax: float, ay: float, bx: floa
 
 
 @numba.njit(cache=True)
-def segment_walls_distance2(ax: float, ay: float, bx: float, by: float, walls: FloatArray) -> float:
+def segment_walls_distance2(
+    ax: float, ay: float, bx: float, by: float, walls: FloatArray, stop2: float = 0.0
+) -> float:
     """Squared smallest distance between the segment ``a``-``b`` and any wall ``(M, 4)``: 0 where they
-    cross, else the nearest of the four end-point-to-segment distances of each pair."""
+    cross, else the nearest of the four end-point-to-segment distances of each pair. With ``stop2 > 0``
+    it only tells whether the segment keeps ``sqrt(stop2)`` off every wall: walls whose bounding box lies
+    that far from the segment's are skipped, and it returns as soon as one wall is nearer."""
     best = math.inf
+    reach = math.sqrt(stop2) if stop2 > 0.0 else 0.0
+    lox, hix = min(ax, bx), max(ax, bx)
+    loy, hiy = min(ay, by), max(ay, by)
     for j in range(walls.shape[0]):
         cx, cy, dx, dy = walls[j, 0], walls[j, 1], walls[j, 2], walls[j, 3]
+        if stop2 > 0.0 and (
+            min(cx, dx) - hix >= reach
+            or lox - max(cx, dx) >= reach
+            or min(cy, dy) - hiy >= reach
+            or loy - max(cy, dy) >= reach
+        ):
+            continue  # its box alone keeps it that far off
         d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
         d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
         d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
@@ -106,6 +120,8 @@ def segment_walls_distance2(ax: float, ay: float, bx: float, by: float, walls: F
             point_segment_distance2(bx, by, cx, cy, dx, dy),
         )
         best = min(best, near)
+        if best < stop2:
+            return best
     return best
 
 

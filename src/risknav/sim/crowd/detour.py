@@ -16,6 +16,7 @@ Nothing is drawn at random, and a leg in sight is left as it is, so open rooms a
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numba
 import numpy as np
@@ -30,14 +31,9 @@ CORNER_M = 0.12  # ... through points the walker's radius plus this beyond wall 
 
 
 @numba.njit(cache=True)
-def _segment_gap(ax: float, ay: float, bx: float, by: float, walls: FloatArray) -> float:
-    """Smallest distance between the segment ``a``-``b`` and any wall segment ``(M, 4)``."""
-    return math.sqrt(segment_walls_distance2(ax, ay, bx, by, walls))
-
-
-@numba.njit(cache=True)
-def _point_gap(px: float, py: float, walls: FloatArray) -> float:
-    return _segment_gap(px, py, px, py, walls)
+def _clear(ax: float, ay: float, bx: float, by: float, walls: FloatArray, clear: float) -> bool:
+    """Whether the segment ``a``-``b`` keeps ``clear`` off every wall segment ``(M, 4)``."""
+    return math.sqrt(segment_walls_distance2(ax, ay, bx, by, walls, clear * clear)) >= clear
 
 
 @numba.njit(cache=True)
@@ -47,7 +43,7 @@ def _visibility(points: FloatArray, walls: FloatArray, clear: float) -> FloatArr
     out = np.zeros((n, n))
     for i in range(n):
         for k in range(i + 1, n):
-            if _segment_gap(points[i, 0], points[i, 1], points[k, 0], points[k, 1], walls) >= clear:
+            if _clear(points[i, 0], points[i, 1], points[k, 0], points[k, 1], walls, clear):
                 d = math.hypot(points[k, 0] - points[i, 0], points[k, 1] - points[i, 1])
                 out[i, k] = out[k, i] = max(d, 1e-9)
     return out
@@ -63,8 +59,7 @@ class Detours:
 
     def in_sight(self, a: FloatArray, b: FloatArray, radius_m: float) -> bool:
         """Whether a walker of ``radius_m`` can walk straight from ``a`` to ``b`` without touching a wall."""
-        gap = _segment_gap(float(a[0]), float(a[1]), float(b[0]), float(b[1]), self.walls)
-        return bool(gap >= radius_m)
+        return bool(_clear(float(a[0]), float(a[1]), float(b[0]), float(b[1]), self.walls, radius_m))
 
     def _graph(self, radius_m: float) -> tuple[FloatArray, FloatArray]:
         """The corner points for walkers of ``radius_m`` and the lengths of the edges between them."""
@@ -78,7 +73,8 @@ class Detours:
             ring = reach * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
             cand = (ends[:, None, :] + ring[None, :, :]).reshape(-1, 2)
             keep = np.array(
-                [_point_gap(float(x), float(y), self.walls) >= clear for x, y in cand], dtype=bool
+                [_clear(float(x), float(y), float(x), float(y), self.walls, clear) for x, y in cand],
+                dtype=bool,
             )
             corners = np.ascontiguousarray(cand[keep]) if cand.shape[0] else np.zeros((0, 2))
             self._corners[key] = (corners, _visibility(corners, self.walls, clear))
@@ -102,7 +98,7 @@ class Detours:
         for end in (n, n + 1):  # the leg's two ends, joined to every corner in sight
             for k in range(n):
                 p, q = points[end], points[k]
-                if _segment_gap(float(p[0]), float(p[1]), float(q[0]), float(q[1]), self.walls) >= clear:
+                if _clear(float(p[0]), float(p[1]), float(q[0]), float(q[1]), self.walls, clear):
                     full[end, k] = full[k, end] = max(float(np.hypot(*(q - p))), 1e-9)
         rows, cols = np.nonzero(full)
         graph = coo_matrix((full[rows, cols], (rows, cols)), shape=full.shape).tocsr()
@@ -137,3 +133,22 @@ class Detours:
             tol.append(tolerance_m)
             here = p
         return out, tol
+
+
+CACHE_SIZE = 32  # rooms whose ways round are kept: a scenario's walls are the same in every episode
+_CACHE: OrderedDict[bytes, Detours] = OrderedDict()
+
+
+def detours_for(walls: FloatArray) -> Detours:
+    """The :class:`Detours` of ``walls``, kept for the next episodes of the same room (the corner graph of
+    each walker radius is built once there)."""
+    arr = np.ascontiguousarray(np.asarray(walls, dtype=np.float64).reshape(-1, 4))
+    key = arr.tobytes()
+    found = _CACHE.get(key)
+    if found is None:
+        found = _CACHE[key] = Detours(arr)
+        if len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return found

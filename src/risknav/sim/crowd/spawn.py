@@ -15,7 +15,7 @@ import numpy as np
 from risknav.config import ConfigError
 from risknav.sim.collision import disc_segment_distance
 from risknav.sim.crowd.base import CrowdModel
-from risknav.sim.crowd.detour import Detours
+from risknav.sim.crowd.detour import detours_for
 from risknav.sim.crowd.random_walk import RandomWalkCrowd
 from risknav.sim.crowd.scripted import ScriptedCrowd, ScriptedModel
 from risknav.sim.crowd.waypoints import ON_ARRIVAL, WaypointPlan
@@ -104,7 +104,7 @@ def _reactive(
 ) -> CrowdModel:
     waypoints = []
     tolerances = []
-    detours = Detours(walls)
+    detours = detours_for(walls)
     interior = walls.shape[0] > 4  # the arena's four sides alone never stand in a walker's way
     for i in idx:
         m = members[i]
