@@ -105,7 +105,7 @@ def _reactive(
     waypoints = []
     tolerances = []
     detours = detours_for(walls)
-    interior = walls.shape[0] > 4  # the arena's four sides alone never stand in a walker's way
+    interior = len(s.walls) > 0  # the arena's own sides never stand in a walker's way
     for i in idx:
         m = members[i]
         points = [np.asarray(p, dtype=np.float64) for p in m.waypoints]
