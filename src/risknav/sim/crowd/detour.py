@@ -49,6 +49,17 @@ def _visibility(points: FloatArray, walls: FloatArray, clear: float) -> FloatArr
     return out
 
 
+@numba.njit(cache=True)
+def _reach(p: FloatArray, points: FloatArray, walls: FloatArray, clear: float) -> FloatArray:
+    """``(n,)`` lengths of the segments from ``p`` to each of ``points`` that keep ``clear`` off every
+    wall, else 0."""
+    out = np.zeros(points.shape[0])
+    for k in range(points.shape[0]):
+        if _clear(p[0], p[1], points[k, 0], points[k, 1], walls, clear):
+            out[k] = max(math.hypot(points[k, 0] - p[0], points[k, 1] - p[1]), 1e-9)
+    return out
+
+
 class Detours:
     """The ways round one episode's ``walls`` ``(M, 4)`` (the arena's sides among them), for walkers of any
     radius: the graph of corner points is built once per radius and reused for every leg."""
@@ -96,10 +107,7 @@ class Detours:
         full[:n, :n] = edges
         clear = radius_m + CLEARANCE_M
         for end in (n, n + 1):  # the leg's two ends, joined to every corner in sight
-            for k in range(n):
-                p, q = points[end], points[k]
-                if _clear(float(p[0]), float(p[1]), float(q[0]), float(q[1]), self.walls, clear):
-                    full[end, k] = full[k, end] = max(float(np.hypot(*(q - p))), 1e-9)
+            full[end, :n] = full[:n, end] = _reach(points[end], corners, self.walls, clear)
         rows, cols = np.nonzero(full)
         graph = coo_matrix((full[rows, cols], (rows, cols)), shape=full.shape).tocsr()
         dist, pred = dijkstra(graph, directed=False, indices=n, return_predecessors=True)
